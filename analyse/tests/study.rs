@@ -47,6 +47,7 @@ fn study_summary_equals_per_log_analysis() {
         force: false,
         interrupt: Arc::new(AtomicBool::new(false)),
         threads_per_run: 1,
+        writer: fruitdem_sim::log::WriterOptions::default(),
     };
     let outcomes = sweep::execute(&plan, &all, &out, &opts, &|_| {});
     for o in &outcomes {
@@ -187,10 +188,17 @@ fn sweep_summary_by_manifest_equals_per_log_analysis() {
         force: false,
         interrupt: Arc::new(AtomicBool::new(false)),
         threads_per_run: 1,
+        // The sweep writes fruitdem.v2 logs: the summary reads them like v1 logs.
+        writer: fruitdem_sim::log::WriterOptions {
+            format: fruitdem_sim::log::LogFormat::V2,
+            ..Default::default()
+        },
     };
     for o in sweep::execute(&plan, &all, &out, &opts, &|_| {}) {
         assert!(o.result.is_ok(), "{:?}", o.result);
     }
+    let log = std::fs::read(out.join(&plan.runs[0].file)).unwrap();
+    assert!(log.windows(16).any(|w| w == b"/v2/contact/peak"));
     let res = Command::new(env!("CARGO_BIN_EXE_fruitdem-analyse"))
         .args(["summarise", out.to_str().unwrap(), "--group-by", "manifest"])
         .args(["--json", "--model", "paper", "--model", "hertz-stress"])
@@ -267,6 +275,7 @@ fn runs_that_stopped_on_an_error_are_left_out_and_listed() {
         force: false,
         interrupt: Arc::new(AtomicBool::new(false)),
         threads_per_run: 1,
+        writer: fruitdem_sim::log::WriterOptions::default(),
     };
     let outcomes = sweep::execute(&plan, &all, &out, &opts, &|_| {});
     let failed: Vec<usize> = outcomes

@@ -126,6 +126,8 @@ struct BatchArgs {
     /// Overwrite existing logs.
     #[arg(long)]
     force: bool,
+    #[command(flatten)]
+    writer: WriterArgs,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
@@ -150,7 +152,7 @@ enum PresetCommand {
     },
 }
 
-#[derive(Args, Debug, Default)]
+#[derive(Args, Debug)]
 struct RunArgs {
     /// Built-in scenario to run (default: signal3). See `fruitdem-sim preset list`.
     #[arg(long, value_name = "NAME", conflicts_with = "scenario")]
@@ -181,6 +183,26 @@ struct RunArgs {
     /// Do not write a log (for timing the simulation alone).
     #[arg(long)]
     no_log: bool,
+    #[command(flatten)]
+    writer: WriterArgs,
+    /// Threads of the parallel pass (default: one per core), used from
+    /// `--parallel-min-apples` apples on. The results are the same for any number.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    threads: Option<u64>,
+    /// Apple count from which the step loops run in parallel (default 10000: on the 2-core
+    /// development machine two threads were slower than one at every measured size, see
+    /// BENCHMARKS.md). 0 = always. The results are the same either way.
+    #[arg(long, value_name = "N")]
+    parallel_min_apples: Option<u64>,
+    /// Print nothing but errors.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// How the log is written (shared by `run`, `sweep` and `study`). Together with the scenario and
+/// seed these settings fix the log's bytes; they are recorded in its `fruitdem` metadata.
+#[derive(Args, Debug)]
+struct WriterArgs {
     /// Rate of the viewer channels (/scene, /tf, /apples/points) in simulated time (Hz);
     /// 0 = every state message. Default 25, the default state rate.
     #[arg(long, value_name = "HZ", allow_negative_numbers = true, value_parser = parse_viewer_rate)]
@@ -199,18 +221,24 @@ struct RunArgs {
     /// signal3; see docs/v2-status.md).
     #[arg(long, value_name = "FORMAT", value_enum, default_value_t = LogFormatArg::V1)]
     log_format: LogFormatArg,
-    /// Threads of the parallel pass (default: one per core), used from
-    /// `--parallel-min-apples` apples on. The results are the same for any number.
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
-    threads: Option<u64>,
-    /// Apple count from which the step loops run in parallel (default 10000: on the 2-core
-    /// development machine two threads were slower than one at every measured size, see
-    /// BENCHMARKS.md). 0 = always. The results are the same either way.
-    #[arg(long, value_name = "N")]
-    parallel_min_apples: Option<u64>,
-    /// Print nothing but errors.
-    #[arg(long)]
-    quiet: bool,
+}
+
+impl WriterArgs {
+    /// The writer settings for a channel of `channel_capacity` messages.
+    fn options(&self, channel_capacity: usize) -> WriterOptions {
+        let defaults = WriterOptions::default();
+        WriterOptions {
+            channel_capacity,
+            zstd_level: self.zstd_level,
+            viewer_channels: !self.no_viewer,
+            viewer_rate_hz: self.viewer_rate_hz.unwrap_or(defaults.viewer_rate_hz),
+            format: match self.log_format {
+                LogFormatArg::V1 => LogFormat::V1,
+                LogFormatArg::V2 => LogFormat::V2,
+            },
+            ..defaults
+        }
+    }
 }
 
 impl RunArgs {
@@ -235,7 +263,6 @@ struct Failure {
     error: anyhow::Error,
 }
 
-/// `--viewer-rate-hz`: a finite rate ≥ 0.
 /// `--log-format` values.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
 enum LogFormatArg {
@@ -246,6 +273,7 @@ enum LogFormatArg {
     V2,
 }
 
+/// `--viewer-rate-hz`: a finite rate ≥ 0.
 fn parse_viewer_rate(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {
         Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
@@ -448,18 +476,9 @@ fn cmd_run(args: RunArgs) -> Result<u8, Failure> {
             None,
         )
     } else {
-        let defaults = WriterOptions::default();
-        let options = WriterOptions {
-            channel_capacity: usize::try_from(args.channel_capacity).unwrap_or(usize::MAX),
-            zstd_level: args.zstd_level,
-            viewer_channels: !args.no_viewer,
-            viewer_rate_hz: args.viewer_rate_hz.unwrap_or(defaults.viewer_rate_hz),
-            format: match args.log_format {
-                LogFormatArg::V1 => LogFormat::V1,
-                LogFormatArg::V2 => LogFormat::V2,
-            },
-            ..defaults
-        };
+        let options = args
+            .writer
+            .options(usize::try_from(args.channel_capacity).unwrap_or(usize::MAX));
         let mut writer = LogWriter::create(&out, args.force, options).map_err(runtime)?;
         let result = run_with_options(
             &s,
@@ -770,6 +789,7 @@ fn cmd_batch(
         force: a.force,
         interrupt: interrupt.clone(),
         threads_per_run: usize::try_from(a.threads_per_run).unwrap_or(1),
+        writer: a.writer.options(WriterOptions::default().channel_capacity),
     };
     let outcomes = sweep::execute(&plan, &indices, &a.out_dir, &opts, &on_done);
     let failed: Vec<&sweep::RunOutcome> = outcomes.iter().filter(|o| o.result.is_err()).collect();

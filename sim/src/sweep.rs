@@ -817,6 +817,8 @@ pub struct ExecOptions {
     /// `physics::world::DEFAULT_PARALLEL_MIN_APPLES` apples on; results do not depend on it).
     /// Default 1: the runs themselves are the parallelism.
     pub threads_per_run: usize,
+    /// How each log is written (format, zstd level, viewer channels), the same for every run.
+    pub writer: WriterOptions,
 }
 
 /// The result of one run.
@@ -832,19 +834,19 @@ pub struct RunOutcome {
     pub wall_s: f64,
 }
 
-/// Run one scenario to `path` exactly as `fruitdem-sim --scenario ... --out path` does
-/// (same recorded TOML, default writer options), so the bytes are identical; the contact pass
-/// uses `threads` threads (no effect on the results).
+/// Run one scenario to `path` exactly as `fruitdem-sim --scenario ... --out path` with the
+/// same writer flags does (same recorded TOML, same writer options), so the bytes are
+/// identical; the contact pass uses `threads` threads (no effect on the results).
 pub fn run_to_file(
     s: &Scenario,
     path: &Path,
     force: bool,
     interrupt: Arc<AtomicBool>,
     threads: usize,
+    writer: &WriterOptions,
 ) -> Result<(RunReport, WriterStats), String> {
     let toml_text = scenario::try_to_toml(s).map_err(|e| e.to_string())?;
-    let mut writer =
-        LogWriter::create(path, force, WriterOptions::default()).map_err(|e| e.to_string())?;
+    let mut writer = LogWriter::create(path, force, writer.clone()).map_err(|e| e.to_string())?;
     let mut control = RunControl {
         interrupt,
         progress: None,
@@ -915,6 +917,7 @@ pub fn execute(
                     opts.force,
                     opts.interrupt.clone(),
                     opts.threads_per_run,
+                    &opts.writer,
                 );
                 let outcome = RunOutcome {
                     index: i,

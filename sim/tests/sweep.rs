@@ -258,6 +258,57 @@ fn sweep_log_is_byte_identical_to_the_same_run_alone() {
 }
 
 #[test]
+fn writer_flags_of_a_sweep_give_the_bytes_of_the_run_alone_with_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let base = tiny_scenario(d, "0.27", "tiny.toml");
+    let writer = ["--log-format", "v2", "--zstd-level", "7", "--no-viewer"];
+    let mut args = vec![
+        "sweep",
+        "--scenario",
+        base.to_str().unwrap(),
+        "--seeds",
+        "3..3",
+        "--duration-s",
+        "0.2",
+        "--out-dir",
+        "runs",
+        "--quiet",
+    ];
+    args.extend(writer);
+    let out = run_in(d, &args);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert_eq!(mcaps(&d.join("runs")), vec!["tiny__baseline__seed3.mcap"]);
+    let swept = std::fs::read(d.join("runs/tiny__baseline__seed3.mcap")).unwrap();
+    let mut args = vec![
+        "--scenario",
+        base.to_str().unwrap(),
+        "--seed",
+        "3",
+        "--duration-s",
+        "0.2",
+        "--out",
+        "alone.mcap",
+        "--quiet",
+    ];
+    args.extend(writer);
+    let out = run_in(d, &args);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let alone = std::fs::read(d.join("alone.mcap")).unwrap();
+    assert!(swept == alone, "{} vs {} bytes", swept.len(), alone.len());
+    // The flags took effect: v2 contact topics, no v1 contact or viewer channels.
+    let topics: std::collections::BTreeSet<String> = mcap::MessageStream::new(&swept)
+        .unwrap()
+        .map(|m| m.unwrap().channel.topic.clone())
+        .collect();
+    assert!(topics.contains("/v2/contact/peak"), "{topics:?}");
+    assert!(topics.contains("/apples/state"), "{topics:?}");
+    for absent in ["/contact/peak", "/apples/points", "/scene"] {
+        assert!(!topics.contains(absent), "{absent} in {topics:?}");
+    }
+}
+
+#[test]
 fn wrong_key_in_set_exits_2_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let out = run_in(
