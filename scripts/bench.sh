@@ -39,6 +39,8 @@ echo "## (a) log size, 60 s of shaking per preset"
 for p in signal1 signal2 signal3; do
   "$SIM" --preset "$p" --duration-s 60 --out "$OUT/${p}_60s.mcap" --force --quiet
   "$PYTHON" scripts/contact_stats.py "$OUT/${p}_60s.mcap"
+  "$SIM" --preset "$p" --duration-s 60 --out "$OUT/${p}_60s_v2.mcap" --force --quiet --log-format v2
+  "$PYTHON" scripts/contact_stats.py "$OUT/${p}_60s_v2.mcap"
 done
 if [ "${SKIP_10MIN:-0}" != 1 ]; then
   echo "## (a) 10-minute signal3"

@@ -6,6 +6,11 @@ and the size of a full per-step dump of the same run (what the 2006 tool wrote):
     dump_bytes = steps * apples * 6 * 8                 (position + velocity, 6 doubles)
                + steps * mean_open_contacts * (2*4 + 3*8) (two uint32 ids + force vector)
 
+Reads v1 logs (one /contact/end message per contact, with its duration) and fruitdem.v2 logs
+(/v2/contact/{begin,end} batches: a contact's duration is (end step - begin step) * dt, and the
+sum over all contacts is dt * (sum of end steps - sum of begin steps), since every begin has an
+end, open contacts being closed at the end of the run).
+
 Needs the Python packages `mcap` and `mcap-protobuf-support` (tests/python/requirements.txt).
 Usage: contact_stats.py LOG.mcap  -> one JSON object on stdout.
 """
@@ -21,18 +26,32 @@ def main(path):
     info = summary = None
     durations = 0.0
     contacts = 0
+    v2_steps = {"begin": [0, 0], "end": [0, 0]}  # kind -> [events, sum of steps]
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for _schema, channel, _message, msg in reader.iter_decoded_messages(
-            topics=["/run/info", "/run/summary", "/contact/end"]
+            topics=["/run/info", "/run/summary", "/contact/end",
+                    "/v2/contact/begin", "/v2/contact/end"]
         ):
             if channel.topic == "/contact/end":
                 durations += msg.duration_s
                 contacts += 1
+            elif channel.topic.startswith("/v2/contact/"):
+                acc = v2_steps[channel.topic.rsplit("/", 1)[1]]
+                step = msg.first_step
+                for d in msg.step_delta:
+                    step += d
+                    acc[1] += step
+                acc[0] += len(msg.step_delta)
             elif channel.topic == "/run/info":
                 info = msg
             else:
                 summary = msg
+    if v2_steps["end"][0] or v2_steps["begin"][0]:
+        if v2_steps["begin"][0] != v2_steps["end"][0]:
+            sys.exit(f"{path}: {v2_steps['begin'][0]} v2 begins but {v2_steps['end'][0]} ends")
+        contacts = v2_steps["end"][0]
+        durations = info.dt_s * (v2_steps["end"][1] - v2_steps["begin"][1])
     apples = len(info.apples)
     sim_s = summary.end_time_s
     steps = summary.steps
