@@ -97,9 +97,10 @@ pub struct SiteSet {
     pub sites: Vec<Site>,
     /// Per site: cos of the angle its own bruise radius spans on the apple.
     cos_own: Vec<f64>,
-    /// Largest angle any site's own radius spans (rad).
-    max_own_angle_rad: f64,
-    /// Polar/azimuth grid of site indices, built once there are many sites.
+    /// Largest chord (on the unit sphere) any site's own radius spans.
+    max_own_chord: f64,
+    /// Uniform grid of the cube [−1, 1]³ holding the site centres (unit vectors), built once
+    /// there are many sites.
     grid: Option<Vec<Cell>>,
 }
 
@@ -108,26 +109,24 @@ type Cell = Vec<(u32, [f64; 3])>;
 
 /// Sites per apple beyond which the grid index is used (ours; a speed choice only).
 const GRID_FROM_SITES: usize = 48;
-/// Polar bands and azimuth bins of the grid.
-const N_THETA: usize = 16;
-const N_PHI: usize = 32;
+/// Grid cells per axis of the cube [−1, 1]³ (ours; a speed choice only): cells of 0.25,
+/// about 7° on the unit sphere.
+const GRID_N: usize = 8;
+/// Chord beyond which the search scans every site (the grid would visit most cells anyway).
+const GRID_MAX_CHORD: f64 = 0.9;
 
-fn polar_azimuth(p: [f64; 3]) -> (f64, f64) {
-    let theta = p[2].clamp(-1.0, 1.0).acos();
-    let phi = p[1].atan2(p[0]);
-    let phi = if phi < 0.0 {
-        phi + 2.0 * std::f64::consts::PI
-    } else {
-        phi
-    };
-    (theta, phi)
+/// Grid coordinate of one component of a unit vector.
+fn grid_coord(x: f64) -> usize {
+    (((x + 1.0) * (GRID_N as f64 / 2.0)) as usize).min(GRID_N - 1)
 }
 
 fn cell_of(p: [f64; 3]) -> usize {
-    let (theta, phi) = polar_azimuth(p);
-    let it = ((theta / std::f64::consts::PI * N_THETA as f64) as usize).min(N_THETA - 1);
-    let ip = ((phi / (2.0 * std::f64::consts::PI) * N_PHI as f64) as usize).min(N_PHI - 1);
-    it * N_PHI + ip
+    (grid_coord(p[0]) * GRID_N + grid_coord(p[1])) * GRID_N + grid_coord(p[2])
+}
+
+/// Chord on the unit sphere of an angle whose cosine is `cos` (2·sin(α/2) = √(2 − 2·cos α)).
+fn chord_of_cos(cos: f64) -> f64 {
+    (2.0 - 2.0 * cos).max(0.0).sqrt()
 }
 
 /// cos of the angle a surface distance `d_m` spans on a sphere of radius `r_m` (−1 beyond π).
@@ -137,8 +136,9 @@ fn cos_of_distance(d_m: f64, r_m: f64) -> f64 {
 
 impl SiteSet {
     /// The site nearest to `point` among those within reach (angle ≤ the larger of the
-    /// impact's and the site's radius), ties to the earlier site; `search_rad` bounds the reach.
-    fn nearest(&self, point: [f64; 3], cos_imp: f64, search_rad: f64) -> Option<(usize, f64)> {
+    /// impact's and the site's radius), ties to the earlier site; `search_chord` (a chord of
+    /// the unit sphere) bounds the reach.
+    fn nearest(&self, point: [f64; 3], cos_imp: f64, search_chord: f64) -> Option<(usize, f64)> {
         let mut best: Option<(usize, f64)> = None;
         let mut consider = |i: usize, c: [f64; 3]| {
             let dot = c[0] * point[0] + c[1] * point[1] + c[2] * point[2];
@@ -149,34 +149,19 @@ impl SiteSet {
                 best = Some((i, dot));
             }
         };
-        let pi = std::f64::consts::PI;
-        // A small angular margin absorbs rounding at cell borders.
-        let (dt, dp) = (pi / N_THETA as f64, 2.0 * pi / N_PHI as f64);
-        let reach = search_rad + 1e-9;
         match &self.grid {
-            Some(grid) if search_rad < 1.0 => {
-                let (theta, phi) = polar_azimuth(point);
-                let t0 = ((theta - reach) / dt).floor().max(0.0) as usize;
-                let t1 = (((theta + reach) / dt).floor() as usize).min(N_THETA - 1);
-                let pole = theta <= reach || theta >= pi - reach;
-                // Azimuth extent of a cap that contains no pole: asin(sin α / sin θ).
-                let (lo, hi) = if pole {
-                    (0, N_PHI as i64 - 1)
-                } else {
-                    let half = (reach.sin() / theta.sin()).min(1.0).asin() + 1e-9;
-                    let lo = ((phi - half) / dp).floor() as i64;
-                    let hi = ((phi + half) / dp).floor() as i64;
-                    if hi - lo + 1 >= N_PHI as i64 {
-                        (0, N_PHI as i64 - 1)
-                    } else {
-                        (lo, hi)
-                    }
-                };
-                for t in t0..=t1 {
-                    for b in lo..=hi {
-                        let b = b.rem_euclid(N_PHI as i64) as usize;
-                        for &(i, c) in &grid[t * N_PHI + b] {
-                            consider(i as usize, c);
+            Some(grid) if search_chord < GRID_MAX_CHORD => {
+                // Every centre within the chord lies in the box point ± chord (a small margin
+                // absorbs rounding at cell borders).
+                let reach = search_chord + 1e-9;
+                let range = |x: f64| grid_coord(x - reach)..=grid_coord(x + reach);
+                for a in range(point[0]) {
+                    for b in range(point[1]) {
+                        let row = (a * GRID_N + b) * GRID_N;
+                        for c in range(point[2]) {
+                            for &(i, centre) in &grid[row + c] {
+                                consider(i as usize, centre);
+                            }
                         }
                     }
                 }
@@ -211,8 +196,8 @@ impl SiteSet {
             }),
         };
         let cos_imp = cos_of_distance(radius_of(bruise.diameter_mm), apple_radius_m);
-        let angle_imp = radius_of(bruise.diameter_mm) / apple_radius_m;
-        let best = self.nearest(point, cos_imp, angle_imp.max(self.max_own_angle_rad));
+        let chord_imp = chord_of_cos(cos_imp);
+        let best = self.nearest(point, cos_imp, chord_imp.max(self.max_own_chord));
         match best {
             None => {
                 self.sites.push(Site {
@@ -226,12 +211,12 @@ impl SiteSet {
                     volume_mm3: bruise.volume_mm3,
                 });
                 self.cos_own.push(cos_imp);
-                self.max_own_angle_rad = self.max_own_angle_rad.max(angle_imp);
+                self.max_own_chord = self.max_own_chord.max(chord_imp);
                 let idx = self.sites.len() - 1;
                 if let Some(g) = &mut self.grid {
                     g[cell_of(point)].push((idx as u32, point));
                 } else if self.sites.len() > GRID_FROM_SITES {
-                    let mut g = vec![Vec::new(); N_THETA * N_PHI];
+                    let mut g = vec![Vec::new(); GRID_N * GRID_N * GRID_N];
                     for (i, s) in self.sites.iter().enumerate() {
                         g[cell_of(s.centre_body_unit)].push((i as u32, s.centre_body_unit));
                     }
@@ -262,7 +247,7 @@ impl SiteSet {
                     }
                 }
                 self.cos_own[i] = cos_imp.min(self.cos_own[i]);
-                self.max_own_angle_rad = self.max_own_angle_rad.max(angle_imp);
+                self.max_own_chord = self.max_own_chord.max(chord_imp);
                 i
             }
         }

@@ -1,5 +1,6 @@
-//! The site index (a polar/azimuth grid used once an apple has many sites) assigns every
-//! impact to the same site as a brute-force search written here from the rule in sites.rs.
+//! The site index (a uniform grid of the cube around the unit sphere, used once an apple has
+//! many sites) assigns every impact to the same site as a brute-force search written here from
+//! the rule in sites.rs.
 use fruitdem_analyse::model::Bruise;
 use fruitdem_analyse::sites::{SiteRule, SiteSet};
 
@@ -18,13 +19,16 @@ impl Lcg {
 fn grid_matches_brute_force_nearest_site() {
     let r = 0.0378;
     let mut rng = Lcg(99);
-    for fixed in [None, Some(0.004)] {
+    // Small sites; a fixed radius; and sites up to 60 mm across (a wide search, near the
+    // grid's limit of a full scan).
+    for (fixed, d_max_mm) in [(None, 14.0), (Some(0.004), 14.0), (None, 60.0)] {
         let mut set = SiteSet::default();
         // Reference: centres and the largest bruise radius seen at each site (m).
         let mut centres: Vec<[f64; 3]> = Vec::new();
         let mut radius: Vec<f64> = Vec::new();
         for k in 0..3000 {
-            // Clustered near the poles half of the time, to exercise the polar caps.
+            // Clustered near the poles half of the time (many sites in few cells, and points near
+            // the cells' borders at ±z).
             let z: f64 = if k % 2 == 0 {
                 1.0 - 0.02 * rng.next()
             } else {
@@ -34,7 +38,9 @@ fn grid_matches_brute_force_nearest_site() {
             let phi = 2.0 * std::f64::consts::PI * rng.next();
             let s = (1.0 - z * z).max(0.0).sqrt();
             let p = [s * phi.cos(), s * phi.sin(), z];
-            let d_mm = 1.0 + 13.0 * rng.next();
+            // The wide sites come once the grid is in use.
+            let d_top = if k < 1500 { 14.0 } else { d_max_mm };
+            let d_mm = 1.0 + (d_top - 1.0) * rng.next() * rng.next();
             let bruise = Bruise {
                 depth_mm: Some(1.0),
                 diameter_mm: Some(d_mm),
@@ -67,7 +73,7 @@ fn grid_matches_brute_force_nearest_site() {
             }
         }
         assert!(
-            centres.len() > 100,
+            centres.len() > 60,
             "the grid is in use: {} sites",
             centres.len()
         );
