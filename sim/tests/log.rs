@@ -17,6 +17,10 @@ use prost::Message as _;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+#[path = "common/records.rs"]
+mod records;
+use records::{read_all, read_prefix, Rec};
+
 // ---------------------------------------------------------------------------------------------
 // Synthetic message sequences
 
@@ -232,65 +236,6 @@ fn write_log(path: &Path, msgs: &[LogMessage], opts: WriterOptions) -> WriterSta
         w.sink().send(m.clone()).expect("send");
     }
     w.finish().expect("finish")
-}
-
-#[derive(Debug, Clone, PartialEq)]
-struct Rec {
-    topic: String,
-    schema: String,
-    sequence: u32,
-    log_time: u64,
-    publish_time: u64,
-    data: Vec<u8>,
-}
-
-/// Every message of a complete file, in file order (the linear reader).
-fn read_all(bytes: &[u8]) -> Vec<Rec> {
-    mcap::MessageStream::new(bytes)
-        .expect("open mcap")
-        .map(|m| {
-            let m = m.expect("read message");
-            Rec {
-                topic: m.channel.topic.clone(),
-                schema: m
-                    .channel
-                    .schema
-                    .as_ref()
-                    .map(|s| s.name.clone())
-                    .unwrap_or_default(),
-                sequence: m.sequence,
-                log_time: m.log_time,
-                publish_time: m.publish_time,
-                data: m.data.into_owned(),
-            }
-        })
-        .collect()
-}
-
-/// The messages a lenient reader recovers from a damaged file: everything up to the first
-/// error.
-fn read_prefix(bytes: &[u8]) -> Vec<Rec> {
-    let Ok(stream) = mcap::MessageStream::new(bytes) else {
-        return Vec::new();
-    };
-    let mut out = Vec::new();
-    for m in stream {
-        let Ok(m) = m else { break };
-        out.push(Rec {
-            topic: m.channel.topic.clone(),
-            schema: m
-                .channel
-                .schema
-                .as_ref()
-                .map(|s| s.name.clone())
-                .unwrap_or_default(),
-            sequence: m.sequence,
-            log_time: m.log_time,
-            publish_time: m.publish_time,
-            data: m.data.into_owned(),
-        });
-    }
-    out
 }
 
 /// round(t · 1e9), computed here independently of the writer.

@@ -10,6 +10,10 @@ use fruitdem_sim::scenario::{preset, to_toml, validate, Scenario};
 use prost::Message as _;
 use std::path::Path;
 
+#[path = "common/records.rs"]
+mod records;
+use records::{read_all, Rec};
+
 /// signal3 (83 apples, two layers: apple–apple and wall contacts) cut short: settling ends by
 /// 0.6 s at the latest, then 0.4 s of shaking. Contacts that open while settling and are still
 /// loaded when shaking starts give peaks whose settling flag differs from their begin's.
@@ -35,33 +39,6 @@ fn v2_opts(capacity: usize) -> WriterOptions {
         channel_capacity: capacity,
         ..WriterOptions::default()
     }
-}
-
-struct Rec {
-    topic: String,
-    schema: String,
-    log_time: u64,
-    data: Vec<u8>,
-}
-
-fn read_all(bytes: &[u8]) -> Vec<Rec> {
-    mcap::MessageStream::new(bytes)
-        .expect("open mcap")
-        .map(|m| {
-            let m = m.expect("read message");
-            Rec {
-                topic: m.channel.topic.clone(),
-                schema: m
-                    .channel
-                    .schema
-                    .as_ref()
-                    .map(|s| s.name.clone())
-                    .unwrap_or_default(),
-                log_time: m.log_time,
-                data: m.data.into_owned(),
-            }
-        })
-        .collect()
 }
 
 /// |a − b| within the rounding of b to float32 (relative 2⁻²⁴, round to nearest).
