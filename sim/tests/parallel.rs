@@ -1,10 +1,12 @@
-//! The parallel contact-law pass and the parallel integration loops (half kicks, drift,
-//! Verlet check, kinetic energy) give the same message bytes for any number of threads, and
-//! the same as the serial pass (issue 5: identical results whatever the thread count). Rayon
-//! work items of the integration loops are at least 128 apples, so 300 apples can be split
-//! over two threads. Mutation check: scaling 1/m by
-//! (1 + 1e-15) in the parallel half kick only makes the 2-thread comparison fail.
-use fruitdem_sim::run::{run_with_options, RunControl, RunOptions};
+//! The parallel step (each thread integrates, detects and evaluates the contacts of its own
+//! chunk of apples, then sums the forces of its apples in the serial walk order) gives the same
+//! message bytes for any number of threads, and the same as the serial step (issue 5:
+//! identical results whatever the thread count); switching the thread count in the middle of a
+//! run, with contacts open, changes nothing either. Mutation checks (2026-12-14): scaling 1/m
+//! by (1 + 1e-15) in the parallel second half kick only, or adding the cross-chunk pair terms
+//! after the apple's own ones instead of before, makes both tests fail.
+use fruitdem_sim::physics::World;
+use fruitdem_sim::run::{initial_apples, run_with_options, RunControl, RunOptions};
 use fruitdem_sim::scenario::*;
 use fruitdem_sim::sink::{LogMessage, VecSink};
 use prost::Message;
@@ -133,4 +135,50 @@ fn same_bytes_for_one_two_and_three_threads_and_the_serial_pass() {
         parallel_min_apples: 0,
     });
     assert_eq!(first_difference(&serial, &own), None);
+}
+
+/// The same world stepped serially all along and with the thread count switched every 1000
+/// steps (2, 3, 1, 2, 3, 1 threads; the parallel step forced on), while the apples fall, settle
+/// and are shaken: at every switch the open contacts move between the per-thread stores. The
+/// messages, the apples' state and the open contacts must stay bit-identical.
+#[test]
+fn switching_the_thread_count_mid_run_changes_nothing() {
+    let s = scenario();
+    let apples = initial_apples(&s).unwrap();
+    let mut serial = World::new(&s, &apples);
+    serial.parallel_min_apples = usize::MAX;
+    let mut switched = World::new(&s, &apples);
+    switched.parallel_min_apples = 0;
+    let (mut ev_serial, mut ev_switched) = (Vec::new(), Vec::new());
+    let mut open_at_switch = Vec::new();
+    for (phase, threads) in [2usize, 3, 1, 2, 3, 1].into_iter().enumerate() {
+        switched.set_threads(Some(threads)).unwrap();
+        open_at_switch.push(switched.open_contact_count());
+        if phase == 3 {
+            // Shaking starts (moving walls) in both.
+            serial.drive.start_s = serial.time_s;
+            switched.drive.start_s = switched.time_s;
+        }
+        for _ in 0..1000 {
+            serial.step().unwrap();
+            switched.step().unwrap();
+        }
+        ev_serial.append(&mut serial.events);
+        ev_switched.append(&mut switched.events);
+    }
+    assert!(
+        open_at_switch[1..].iter().all(|&n| n > 100),
+        "too few open contacts at the switches: {open_at_switch:?}"
+    );
+    let (a, b) = (encode(&ev_serial), encode(&ev_switched));
+    assert!(a.len() > 1000, "too few messages: {}", a.len());
+    assert_eq!(first_difference(&a, &b), None);
+    assert_eq!(serial.pos, switched.pos);
+    assert_eq!(serial.vel, switched.vel);
+    assert_eq!(serial.omega, switched.omega);
+    assert_eq!(serial.quat, switched.quat);
+    assert_eq!(serial.force, switched.force);
+    assert_eq!(serial.torque, switched.torque);
+    assert_eq!(serial.kinetic_energy_j, switched.kinetic_energy_j);
+    assert_eq!(serial.contacts(), switched.contacts());
 }

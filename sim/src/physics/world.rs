@@ -20,11 +20,22 @@
 //! step walks apples in index order, for each apple its walls (floor, x−, x+, y−, y+, lid) and
 //! then its neighbours j > i in ascending order, so all events come out in a deterministic order.
 //!
-//! Threads: the contact laws of the open contacts can run in parallel (rayon) because each
-//! contact updates only its own state; forces are then added to the apples serially in the walk
-//! order above, and peak events are put where the serial walk emits them, so the messages and
-//! the trajectory are the same bytes for any number of threads (see
-//! [`World::parallel_min_apples`], [`World::set_threads`]).
+//! Threads: with at least [`World::parallel_min_apples`] apples and more than one thread, a step
+//! runs on the world's own rayon pool as one broadcast (two on a step that rebuilds the
+//! neighbour list), each thread working on a contiguous chunk of apples with a spin barrier
+//! between the phases: (1) half kick and drift of its apples; barrier (if any apple moved more
+//! than half the skin, the broadcast ends, the list is rebuilt serially and a second broadcast
+//! does the rest); (2) detection of its apples' contacts in walk order, with their Begin/End
+//! messages into a chunk buffer, and their contact laws (each contact's state lives in the slab
+//! of its first apple's chunk, so a thread touches only its own); barrier; (3) the force and
+//! torque sums of its apples in exactly the serial walk order (for apple x: the pairs (i, x),
+//! i < x ascending — those with i in an earlier chunk from that chunk's list of cross-chunk
+//! pairs — then its own walls and pairs), then the second half kick. The chunk buffers are then
+//! concatenated in chunk order (contact ids are given there) and the kinetic energy is summed in
+//! apple order, so the messages and the trajectory are the same bytes for any number of
+//! threads and any chunk bounds (see [`World::set_threads`]). The chunk bounds follow the work
+//! (apples and open contacts) at each rebuild. Arrays that one phase writes per chunk and the
+//! next reads whole are split per chunk behind uncontended `RwLock`s, so there is no `unsafe`.
 use super::drive::{BoxPose, Drive};
 use super::events::{ContactStats, Hysteresis, PeakSample, PeakTracker};
 use super::grid::NeighbourList;
@@ -51,11 +62,12 @@ const NONE: u32 = u32::MAX;
 /// measured box, or when asked for explicitly)**.
 pub const DEFAULT_PARALLEL_MIN_APPLES: usize = 10_000;
 
-/// Apples per rayon work item in the parallel integration loops (ours).
-const PARALLEL_APPLE_CHUNK: usize = 128;
-
-/// Slab slots per rayon work item in the parallel contact-law pass (ours).
-const PARALLEL_CHUNK: usize = 128;
+/// Chunk-balance weight of one apple (integration, detection, force sum) and of one open
+/// contact (contact law) **(ours, from the per-phase times of the parallel bulk bin: a contact
+/// law costs about three apples' other work)**.
+const WEIGHT_APPLE: u64 = 1;
+/// See [`WEIGHT_APPLE`].
+const WEIGHT_CONTACT: u64 = 3;
 
 /// One open contact of the current step, in walk order: where its state is and its geometry.
 #[derive(Debug, Clone, Copy)]
@@ -103,15 +115,15 @@ struct Kin {
 
 /// Read-only view of what the contact laws need, shared by the serial pass and the rayon
 /// workers (built once per contact pass).
-struct LawCtx<'a> {
+struct LawCtx<'a, K: At<Kin> + ?Sized = [Kin], Q: At<Quat> + ?Sized = [Quat]> {
     dt: f64,
     time_s: f64,
     settling: bool,
     hyst: Hysteresis,
     cfg: &'a ContactConfig,
     wall_v: V3,
-    kin: &'a [Kin],
-    quat: &'a [Quat],
+    kin: &'a K,
+    quat: &'a Q,
     inertia: &'a [f64],
     mass: &'a [f64],
 }
@@ -283,9 +295,17 @@ pub struct World {
     cfg: ContactConfig,
     hyst: Hysteresis,
     settings: StepSettings,
-    /// Storage of open contacts; slots are reused through `free`.
-    slab: Vec<Contact>,
-    free: Vec<u32>,
+    /// Storage of open contacts, one slab per chunk of apples (`bounds`): the contact of apple
+    /// i (its first body) lives in the chunk of i; slots are reused through the chunk's `free`.
+    /// One chunk on the serial path, one per thread on the parallel one.
+    chunks: Vec<Chunk>,
+    /// Apple ranges of the chunks: chunk c holds apples `bounds[c]..bounds[c + 1]`.
+    bounds: Vec<usize>,
+    /// Per chunk, this step's contacts (in walk order) whose other apple is in a later chunk,
+    /// with what that apple gets (parallel path).
+    crosses: Vec<Vec<Cross>>,
+    /// Per-apple weights of the chunk balance (parallel path).
+    weight: Vec<u64>,
     /// Slot of the contact of apple i with wall w at `i * 6 + wall_index(w)`, or `NONE`.
     wall_slot: Vec<u32>,
     /// Per apple, bit `k` set if wall `walls[k]` is tested in the detection (see
@@ -316,16 +336,16 @@ pub struct World {
     /// (when it has more than one thread); results are bit-identical either way
     /// (default [`DEFAULT_PARALLEL_MIN_APPLES`], ours).
     pub parallel_min_apples: usize,
-    /// Thread pool of the parallel pass; `None`: the current rayon pool.
-    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
+    /// Thread count asked for by [`World::set_threads`] (`None`: that of the current pool).
+    pool_threads: Option<usize>,
+    /// Thread pool of the parallel pass, the world's own.
+    pool: PoolCell,
     active: Vec<Active>,
     staged: Vec<LogMessage>,
-    law_out: Vec<LawOut>,
     /// Per-apple m·v² + I·ω² of the parallel second half kick, summed in apple order.
     ke_of: Vec<f64>,
     /// Indices into `active` of this step's confirmed peaks.
     peak_at: Vec<u32>,
-    job_of_slot: Vec<u32>,
 }
 
 /// Constants of the first half kick and drift of one step.
@@ -404,19 +424,12 @@ fn second_kick(
     )
 }
 
-impl LawCtx<'_> {
-    /// The contact law of one open contact at the geometry of `a`: updates the contact's own
-    /// state (spring, statistics, peak tracker) and returns its force. Reads only shared state,
-    /// so that contacts can be evaluated in any order or in parallel. It is the composition of
-    /// the phases the serial pass runs ([`law::rotate_spring`] in a loop of its own, then
-    /// [`LawCtx::front`], [`law::coulomb_cap`], [`LawCtx::back`]), so both give the same bits.
-    #[inline(always)]
-    fn eval(&self, c: &mut Contact, a: &Active) -> LawOut {
-        law::rotate_spring(&mut c.xi, a.n);
-        self.rest(c, a)
-    }
-
-    /// [`LawCtx::eval`] for a spring already rotated.
+impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
+    /// The contact law of one open contact at the geometry of `a`, its spring already rotated
+    /// into this step's tangent plane ([`law::rotate_spring`], run in a loop of its own over
+    /// all contacts first): updates the contact's own state (spring, statistics, peak tracker)
+    /// and returns its force. Reads only shared state, so that contacts can be evaluated in
+    /// any order or in parallel.
     #[inline(always)]
     fn rest(&self, c: &mut Contact, a: &Active) -> LawOut {
         let mut fr = self.front(c, a);
@@ -428,12 +441,12 @@ impl LawCtx<'_> {
     /// Relative velocity of the contact point of `a` (apple minus other body).
     #[inline(always)]
     fn contact_velocity(&self, a: &Active) -> V3 {
-        let ki = &self.kin[a.i as usize];
+        let ki = self.kin.at(a.i as usize);
         let arm_i = a.n * (-ki.r);
         if a.j == NONE {
             ki.v + ki.w.cross(&arm_i) - self.wall_v
         } else {
-            let kj = &self.kin[a.j as usize];
+            let kj = self.kin.at(a.j as usize);
             let arm_j = a.n * kj.r;
             (ki.v + ki.w.cross(&arm_i)) - (kj.v + kj.w.cross(&arm_j))
         }
@@ -476,7 +489,7 @@ impl LawCtx<'_> {
     fn back(&self, c: &mut Contact, a: &Active, fr: &Front) -> LawOut {
         let dt = self.dt;
         let i = a.i as usize;
-        let ki = &self.kin[i];
+        let ki = self.kin.at(i);
         let ri = ki.r;
         let n = a.n;
         let delta = a.delta;
@@ -488,7 +501,7 @@ impl LawCtx<'_> {
             let w_roll = if a.j == NONE {
                 ki.w
             } else {
-                ki.w - self.kin[a.j as usize].w
+                ki.w - self.kin.at(a.j as usize).w
             };
             if mu_r > 0.0 {
                 match self.cfg.rolling_model {
@@ -496,7 +509,7 @@ impl LawCtx<'_> {
                         let inv_i_sum = if a.j == NONE {
                             ki.inv_i
                         } else {
-                            ki.inv_i + self.kin[a.j as usize].inv_i
+                            ki.inv_i + self.kin.at(a.j as usize).inv_i
                         };
                         let wr = w_roll - n * w_roll.dot(&n);
                         let max_t = wr.norm() / (inv_i_sum * dt);
@@ -510,7 +523,7 @@ impl LawCtx<'_> {
                             ii
                         } else {
                             let j = a.j as usize;
-                            let rj = self.kin[j].r;
+                            let rj = self.kin.at(j).r;
                             rolling::rolling_inertia(ii, self.inertia[j] + self.mass[j] * rj * rj)
                         };
                         // Tangent stiffness of the Hertz spring, dF/dδ = (3/2)·k·δ^{1/2} (ours).
@@ -553,18 +566,18 @@ impl LawCtx<'_> {
             time_s: now,
             overlap_m: delta,
             normal: n,
-            q_apple: self.quat[i],
+            q_apple: *self.quat.at(i),
             q_other: if a.j == NONE {
                 Quat::identity()
             } else {
-                self.quat[a.j as usize]
+                *self.quat.at(a.j as usize)
             },
             settling,
         });
         let r_min = if a.j == NONE {
             ri
         } else {
-            ri.min(self.kin[a.j as usize].r)
+            ri.min(self.kin.at(a.j as usize).r)
         };
         let bad = delta * c.params.apple_overlap_share > self.cfg.max_overlap_fraction * r_min
             || !delta.is_finite();
@@ -642,8 +655,10 @@ impl World {
             settings: StepSettings {
                 skin_m: 0.1 * r_max,
             },
-            slab: Vec::new(),
-            free: Vec::new(),
+            chunks: vec![Chunk::default()],
+            bounds: vec![0, n],
+            crosses: Vec::new(),
+            weight: Vec::new(),
             wall_slot: vec![NONE; 6 * n],
             wall_mask: vec![all_walls; n],
             pair_slot: Vec::new(),
@@ -661,13 +676,12 @@ impl World {
             rebuilds: 0,
             kinetic_energy_j: 0.0,
             parallel_min_apples: DEFAULT_PARALLEL_MIN_APPLES,
-            pool: None,
+            pool_threads: None,
+            pool: PoolCell(None),
             active: Vec::new(),
             staged: Vec::new(),
-            law_out: Vec::new(),
             ke_of: Vec::new(),
             peak_at: Vec::new(),
-            job_of_slot: Vec::new(),
         };
         w.kin = (0..n)
             .map(|i| Kin {
@@ -700,10 +714,11 @@ impl World {
     pub fn contacts(&self) -> Vec<Contact> {
         let mut out = Vec::with_capacity(self.open);
         for i in 0..self.len() {
+            let slab = &self.chunks[self.chunk_of(i)].slab;
             for w in 0..6 {
                 let sl = self.wall_slot[6 * i + w];
                 if sl != NONE {
-                    out.push(self.slab[sl as usize]);
+                    out.push(slab[sl as usize]);
                 }
             }
             if self.nlist.start.len() != self.len() + 1 {
@@ -715,7 +730,7 @@ impl World {
             );
             for &sl in &self.pair_slot[a..b] {
                 if sl != NONE {
-                    out.push(self.slab[sl as usize]);
+                    out.push(slab[sl as usize]);
                 }
             }
         }
@@ -728,12 +743,13 @@ impl World {
         &mut self,
         threads: Option<usize>,
     ) -> Result<(), rayon::ThreadPoolBuildError> {
-        self.pool = match threads {
+        self.pool_threads = threads;
+        self.pool = PoolCell(match threads {
             Some(n) => Some(std::sync::Arc::new(
                 rayon::ThreadPoolBuilder::new().num_threads(n).build()?,
             )),
             None => None,
-        };
+        });
         Ok(())
     }
 
@@ -742,15 +758,30 @@ impl World {
     /// so that each parallel loop of a step starts without waking the pool and ends without
     /// waking the caller.
     pub fn thread_pool(&self) -> Option<std::sync::Arc<rayon::ThreadPool>> {
-        self.pool.clone()
+        self.pool.0.clone()
     }
 
     /// Threads the parallel pass would use.
     pub fn threads(&self) -> usize {
-        match &self.pool {
-            Some(p) => p.current_num_threads(),
-            None => rayon::current_num_threads(),
+        match (self.pool_threads, &self.pool.0) {
+            (Some(n), _) => n,
+            (None, Some(p)) => p.current_num_threads(),
+            (None, None) => rayon::current_num_threads(),
         }
+    }
+
+    /// The world's pool, built with [`World::threads`] threads if there is none yet (a clone
+    /// of a world has none). `None` if it cannot be built (the step then runs serially).
+    fn ensure_pool(&mut self) -> Option<std::sync::Arc<rayon::ThreadPool>> {
+        if self.pool.0.is_none() {
+            let t = self.threads();
+            self.pool.0 = rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .ok()
+                .map(std::sync::Arc::new);
+        }
+        self.pool.0.clone()
     }
 
     /// Step settings in force.
@@ -786,13 +817,7 @@ impl World {
         // apples changes no pair distance, and wall contacts are tested every step.
         let shift = V3::new(0.0, 0.0, self.box_pose.z_m - self.box_z_at_build);
         let ga = V3::new(0.0, 0.0, -self.gravity_m_per_s2) + self.body_acceleration_m_per_s2;
-        // Half kick + drift; predicted velocities; force reset (one pass over the apples).
-        // Every array has `n` entries; slicing them to `n` first lets the compiler drop the
-        // bounds checks of the loop. With many apples and more than one thread the apples are
-        // split over the rayon pool: each apple's update depends only on its own entries, and
-        // `moved` is an OR, so the results are the same bits.
         let n = self.pos.len();
-        let par = n >= self.parallel_min_apples && self.threads() > 1;
         let kd = KickDrift {
             dt,
             hdt,
@@ -801,6 +826,17 @@ impl World {
             ga,
             renorm,
         };
+        if n >= self.parallel_min_apples && self.threads() > 1 {
+            if let Some(pool) = self.ensure_pool() {
+                return self.step_parallel(&kd, &pool);
+            }
+        }
+        if self.chunks.len() != 1 {
+            self.repartition(1);
+        }
+        // Half kick + drift; predicted velocities; force reset (one pass over the apples).
+        // Every array has `n` entries; slicing them to `n` first lets the compiler drop the
+        // bounds checks of the loop.
         let moved = {
             let (force, torque) = (&mut self.force[..n], &mut self.torque[..n]);
             let (vel, omega) = (&mut self.vel[..n], &mut self.omega[..n]);
@@ -808,34 +844,7 @@ impl World {
             let kin = &mut self.kin[..n];
             let (inv_mass, inv_inertia) = (&self.inv_mass[..n], &self.inv_inertia[..n]);
             let (mass, pos_at_build) = (&self.mass[..n], &self.pos_at_build[..n]);
-            if par {
-                use rayon::prelude::*;
-                let mut work = || {
-                    (
-                        force.par_iter_mut(),
-                        torque.par_iter_mut(),
-                        vel.par_iter_mut(),
-                        omega.par_iter_mut(),
-                        pos.par_iter_mut(),
-                        quat.par_iter_mut(),
-                        kin.par_iter_mut(),
-                        inv_mass.par_iter(),
-                        inv_inertia.par_iter(),
-                        mass.par_iter(),
-                        pos_at_build.par_iter(),
-                    )
-                        .into_par_iter()
-                        .with_min_len(PARALLEL_APPLE_CHUNK)
-                        .map(|(f, t, v, w, p, q, k, &im, &ii, &m, pb)| {
-                            kd.apply(f, t, v, w, p, q, k, im, ii, m, pb)
-                        })
-                        .reduce(|| false, |x, y| x | y)
-                };
-                match &self.pool {
-                    Some(p) => p.install(work),
-                    None => work(),
-                }
-            } else {
+            {
                 let mut moved = false;
                 for i in 0..n {
                     moved |= kd.apply(
@@ -859,8 +868,7 @@ impl World {
             self.rebuild_neighbours();
         }
         let res = self.contact_pass();
-        // Second half kick. In parallel, each apple's kinetic energy goes to a buffer that is
-        // summed in apple order afterwards (same bits as the serial sum).
+        // Second half kick.
         let mut ke = 0.0;
         let mut pos_sum = 0.0;
         {
@@ -868,41 +876,7 @@ impl World {
             let (vel, omega) = (&mut self.vel[..n], &mut self.omega[..n]);
             let (inv_mass, inv_inertia) = (&self.inv_mass[..n], &self.inv_inertia[..n]);
             let (mass, inertia, pos) = (&self.mass[..n], &self.inertia[..n], &self.pos[..n]);
-            if par {
-                use rayon::prelude::*;
-                let mut ke_of = std::mem::take(&mut self.ke_of);
-                ke_of.resize(n, 0.0);
-                let mut work = || {
-                    (
-                        vel.par_iter_mut(),
-                        omega.par_iter_mut(),
-                        force.par_iter(),
-                        torque.par_iter(),
-                        inv_mass.par_iter(),
-                        inv_inertia.par_iter(),
-                        mass.par_iter(),
-                        inertia.par_iter(),
-                        pos.par_iter(),
-                        ke_of.par_iter_mut(),
-                    )
-                        .into_par_iter()
-                        .with_min_len(PARALLEL_APPLE_CHUNK)
-                        .map(|(v, w, f, t, &im, &ii, &m, &i, p, e)| {
-                            let (ek, ps) = second_kick(v, w, f, t, im * hdt, ii * hdt, m, i, p);
-                            *e = ek;
-                            ps
-                        })
-                        .sum::<f64>()
-                };
-                pos_sum = match &self.pool {
-                    Some(p) => p.install(work),
-                    None => work(),
-                };
-                for &e in &ke_of {
-                    ke += e;
-                }
-                self.ke_of = ke_of;
-            } else {
+            {
                 for i in 0..n {
                     let (ek, ps) = second_kick(
                         &mut vel[i],
@@ -920,6 +894,16 @@ impl World {
                 }
             }
         }
+        self.finish_step(ke, pos_sum, res)
+    }
+
+    /// End of a step: kinetic energy, the contact pass's error, finiteness.
+    fn finish_step(
+        &mut self,
+        ke: f64,
+        pos_sum: f64,
+        res: Result<(), Instability>,
+    ) -> Result<(), Instability> {
         self.kinetic_energy_j = 0.5 * ke;
         res?;
         if !(ke.is_finite() && pos_sum.is_finite()) {
@@ -968,9 +952,10 @@ impl World {
                     } else {
                         // Cannot happen for sane steps (an open contact is within the cutoff);
                         // close it rather than lose it.
-                        let c = self.slab[sl as usize];
+                        let ch = self.chunk_of(i);
+                        let c = self.chunks[ch].slab[sl as usize];
                         self.end_contact(&c, false);
-                        self.free.push(sl);
+                        self.chunks[ch].free.push(sl);
                         self.open -= 1;
                     }
                 }
@@ -1029,7 +1014,7 @@ impl World {
 
     fn alloc(&mut self, slab: &mut Vec<Contact>, c: Contact) -> u32 {
         self.open += 1;
-        match self.free.pop() {
+        match self.chunks[0].free.pop() {
             Some(sl) => {
                 slab[sl as usize] = c;
                 sl
@@ -1053,13 +1038,13 @@ impl World {
     ///    same order whatever the thread count, and peak events are slotted in where the serial
     ///    walk would have emitted them.
     fn contact_pass(&mut self) -> Result<(), Instability> {
-        let mut slab = std::mem::take(&mut self.slab);
+        let mut slab = std::mem::take(&mut self.chunks[0].slab);
         let mut active = std::mem::take(&mut self.active);
         let e0 = self.events.len();
         self.detect(&mut slab, &mut active);
         let res = self.laws(&mut slab, &active, e0);
         self.active = active;
-        self.slab = slab;
+        self.chunks[0].slab = slab;
         res
     }
 
@@ -1096,7 +1081,7 @@ impl World {
                 if delta <= 0.0 {
                     if sl != NONE {
                         self.end_contact(&slab[sl as usize], false);
-                        self.free.push(sl);
+                        self.chunks[0].free.push(sl);
                         self.open -= 1;
                         wall_slot[si] = NONE;
                     }
@@ -1129,7 +1114,7 @@ impl World {
                 if d2 >= sum * sum {
                     if sl != NONE {
                         self.end_contact(&slab[sl as usize], false);
-                        self.free.push(sl);
+                        self.chunks[0].free.push(sl);
                         self.open -= 1;
                         pair_slot[idx] = NONE;
                     }
@@ -1180,55 +1165,12 @@ impl World {
             inertia: &self.inertia[..n],
             mass: &self.mass[..n],
         };
-        let parallel = n >= self.parallel_min_apples && active.len() > 1 && self.threads() > 1;
-        let mut out = std::mem::take(&mut self.law_out);
-        if parallel {
-            // 2. Contact laws in parallel over the slab (each slot is one contact).
-            // `job` and `out` only grow with the slab: `job` is all NONE between steps (this
-            // step's entries are reset after the pass) and `out` is read only at the slots of
-            // this step's jobs, which the pass writes, so neither is refilled per step.
-            let mut job = std::mem::take(&mut self.job_of_slot);
-            if job.len() < slab.len() {
-                job.resize(slab.len(), NONE);
-            }
-            if out.len() < slab.len() {
-                out.resize(slab.len(), LawOut::default());
-            }
-            for (k, a) in active.iter().enumerate() {
-                job[a.slot as usize] = k as u32;
-            }
-            {
-                use rayon::prelude::*;
-                let ctx = &ctx;
-                let act: &[Active] = active;
-                let mut work = || {
-                    slab.par_iter_mut()
-                        .zip(job.par_iter())
-                        .zip(out.par_iter_mut())
-                        .with_min_len(PARALLEL_CHUNK)
-                        .for_each(|((c, &k), o)| {
-                            if k != NONE {
-                                *o = ctx.eval(c, &act[k as usize]);
-                            }
-                        })
-                };
-                match &self.pool {
-                    Some(p) => p.install(work),
-                    None => work(),
-                }
-            }
-            for a in active.iter() {
-                job[a.slot as usize] = NONE;
-            }
-            self.job_of_slot = job;
-        } else {
-            // Serial: first the spring rotations of all contacts (a short loop, so that their
-            // divide–sqrt chains overlap), then the rest of each law with its accumulation.
-            for a in active.iter() {
-                law::rotate_spring(&mut slab[a.slot as usize].xi, a.n);
-            }
+        // First the spring rotations of all contacts (a short loop, so that their divide–sqrt
+        // chains overlap), then the rest of each law with its accumulation.
+        for a in active.iter() {
+            law::rotate_spring(&mut slab[a.slot as usize].xi, a.n);
         }
-        // 3. Accumulation in walk order (with the rest of the contact laws when serial).
+        // Accumulation in walk order, with the rest of the contact laws.
         // Peaks and the first bad overlap are noted here and emitted after the loop (which
         // then needs no `&mut self`).
         let mut peaks = std::mem::take(&mut self.peak_at);
@@ -1239,11 +1181,7 @@ impl World {
             let force = &mut self.force[..n];
             let torque = &mut self.torque[..n];
             for (k, a) in active.iter().enumerate() {
-                let o = if parallel {
-                    out[a.slot as usize]
-                } else {
-                    ctx.rest(&mut slab[a.slot as usize], a)
-                };
+                let o = ctx.rest(&mut slab[a.slot as usize], a);
                 let i = a.i as usize;
                 let arm_i = a.n * (-ctx.kin[i].r);
                 force[i] += o.f;
@@ -1289,8 +1227,8 @@ impl World {
                 flushed = flushed.max(upto);
                 let c = &slab[a.slot as usize];
                 if let Some(s) = c.peaks.confirmed() {
-                    let s = *s;
-                    self.emit_peak(c, &s, c.peaks.count - 1);
+                    self.peaks_emitted += 1;
+                    self.events.push(peak_message(c, s, c.peaks.count - 1));
                 }
             }
             self.events.extend(staged_it);
@@ -1301,7 +1239,6 @@ impl World {
             self.overlap_error(&slab[a.slot as usize], a)
         });
         self.peak_at = peaks;
-        self.law_out = out;
         match err {
             Some(e) => Err(e),
             None => Ok(()),
@@ -1312,81 +1249,38 @@ impl World {
         let id = self.next_id;
         self.next_id += 1;
         self.contacts_begun += 1;
-        Contact {
-            key,
-            apple: i as u32,
-            other,
-            id,
-            params,
-            xi: V3::zeros(),
-            begin_s: self.time_s,
-            settling: self.settling,
-            stats: ContactStats::default(),
-            peaks: PeakTracker::default(),
-            plastic: PlasticState::default(),
-            rolling: RollingState::default(),
-        }
-    }
-
-    fn emit_begin(&mut self, c: &Contact, v0: f64, v_clamped: f64) {
-        self.events.push(LogMessage::Begin(v1::ContactBegin {
-            contact_id: c.id,
-            time_s: c.begin_s,
-            apple_id: c.apple,
-            other: Some(c.other.to_msg()),
-            impact_speed_m_per_s: v0,
-            impact_speed_clamped_m_per_s: v_clamped,
-            k_n_per_m1_5: c.params.normal.k,
-            c_kg_per_m0_5_s: c.params.normal.c,
-            settling: c.settling,
-            effective_radius_m: c.params.r_star_m,
-            effective_mass_kg: c.params.m_star_kg,
-        }));
+        fresh_contact(i, other, key, id, params, self.time_s, self.settling)
     }
 
     fn begin_wall(&mut self, i: usize, w: WallName, n: V3, wall_v: V3) -> Contact {
-        let ri = self.radius[i];
-        let k = self.kin[i];
-        let vc = k.v + k.w.cross(&(n * (-ri))) - wall_v;
-        let v0 = -vc.dot(&n);
-        let vcl = law::clamp_speed(&self.cfg, v0);
-        let side = Side::pick(self.cfg.side, inverse_rotate(&self.quat[i], -n).z);
-        let params = match self.model.walls[wall_index(w) as usize] {
-            WallModel::Rigid {
-                restitution_damping_time_s,
-            } => {
-                let p = law::apple_wall_params(&self.cfg, side, vcl, ri, self.mass[i]);
-                match restitution_damping_time_s {
-                    Some(a) => p.with_damping_time(a),
-                    None => p,
-                }
-            }
-            WallModel::Elastic(ew) => {
-                law::apple_elastic_wall_params(&self.cfg, side, vcl, ri, self.mass[i], &ew)
-            }
-        };
+        let (params, v0, vcl) = wall_onset(
+            &self.cfg,
+            &self.model,
+            w,
+            self.radius[i],
+            self.mass[i],
+            &self.kin[i],
+            &self.quat[i],
+            n,
+            wall_v,
+        );
         let key = ((i as u64) << 32) | wall_index(w);
         let c = self.new_contact(i, Body::Wall(w), key, params);
-        self.emit_begin(&c, v0, vcl);
+        self.events.push(begin_message(&c, v0, vcl));
         c
     }
 
     fn begin_pair(&mut self, i: usize, j: usize, n: V3) -> Contact {
-        let (ri, rj) = (self.radius[i], self.radius[j]);
-        let (ki, kj) = (self.kin[i], self.kin[j]);
-        let vc = (ki.v + ki.w.cross(&(n * (-ri)))) - (kj.v + kj.w.cross(&(n * rj)));
-        let v0 = -vc.dot(&n);
-        let vcl = law::clamp_speed(&self.cfg, v0);
-        let s1 = Side::pick(self.cfg.side, inverse_rotate(&self.quat[i], -n).z);
-        let s2 = Side::pick(self.cfg.side, inverse_rotate(&self.quat[j], n).z);
-        let mut params =
-            law::apple_apple_params(&self.cfg, s1, s2, vcl, ri, self.mass[i], rj, self.mass[j]);
-        if let Some(a) = self.model.apple_apple_damping_time_s {
-            params = params.with_damping_time(a);
-        }
+        let (params, v0, vcl) = pair_onset(
+            &self.cfg,
+            &self.model,
+            (self.radius[i], self.mass[i], &self.kin[i], &self.quat[i]),
+            (self.radius[j], self.mass[j], &self.kin[j], &self.quat[j]),
+            n,
+        );
         let key = ((i as u64) << 32) | (8 + j as u64);
         let c = self.new_contact(i, Body::Apple(j as u32), key, params);
-        self.emit_begin(&c, v0, vcl);
+        self.events.push(begin_message(&c, v0, vcl));
         c
     }
 
@@ -1412,62 +1306,9 @@ impl World {
         }
     }
 
-    fn emit_peak(&mut self, c: &Contact, s: &PeakSample, index: u32) {
-        self.peaks_emitted += 1;
-        let p = inverse_rotate(&s.q_apple, -s.normal);
-        let other_point = match c.other {
-            Body::Apple(_) => {
-                let q = inverse_rotate(&s.q_other, s.normal);
-                Some(v1::Vec3 {
-                    x: q.x,
-                    y: q.y,
-                    z: q.z,
-                })
-            }
-            Body::Wall(_) => None,
-        };
-        self.events.push(LogMessage::Peak(v1::ContactPeak {
-            contact_id: c.id,
-            time_s: s.time_s,
-            apple_id: c.apple,
-            other: Some(c.other.to_msg()),
-            force_n: s.force_n,
-            overlap_m: s.overlap_m,
-            point_body_unit: Some(v1::Vec3 {
-                x: p.x,
-                y: p.y,
-                z: p.z,
-            }),
-            other_point_body_unit: other_point,
-            settling: s.settling,
-            peak_index: index,
-            effective_radius_m: c.params.r_star_m,
-        }));
-    }
-
     fn end_contact(&mut self, c: &Contact, open_at_end: bool) {
-        let mut c = *c;
-        if let Some(s) = c.peaks.finish(self.hyst) {
-            self.emit_peak(&c, &s, c.peaks.count - 1);
-        }
-        self.events.push(LogMessage::End(v1::ContactEnd {
-            contact_id: c.id,
-            time_s: self.time_s,
-            apple_id: c.apple,
-            other: Some(c.other.to_msg()),
-            duration_s: self.time_s - c.begin_s,
-            max_force_n: c.stats.max_force_n,
-            normal_impulse_n_s: c.stats.impulse_n_s,
-            max_overlap_m: c.stats.max_overlap_m,
-            dissipated_energy_j: c.stats.dissipated_j,
-            plastic_work_j: match c.params.plastic {
-                Some(tp) => c.plastic.plastic_work(&tp),
-                None => 0.0,
-            },
-            settling: c.settling,
-            open_at_end,
-            peak_count: c.peaks.count,
-        }));
+        self.peaks_emitted +=
+            end_messages(c, self.hyst, self.time_s, open_at_end, &mut self.events);
     }
 
     /// End every open contact with `open_at_end = true` (end of the run), in key order.
@@ -1477,11 +1318,1098 @@ impl World {
         for c in &open {
             self.end_contact(c, true);
         }
-        self.slab.clear();
-        self.free.clear();
+        for ch in &mut self.chunks {
+            ch.slab.clear();
+            ch.free.clear();
+        }
         self.wall_slot.iter_mut().for_each(|s| *s = NONE);
         self.pair_slot.iter_mut().for_each(|s| *s = NONE);
         self.open = 0;
         open.len() as u64
     }
+}
+
+/// A new contact's state (nothing accumulated yet).
+fn fresh_contact(
+    i: usize,
+    other: Body,
+    key: u64,
+    id: u64,
+    params: ContactParams,
+    time_s: f64,
+    settling: bool,
+) -> Contact {
+    Contact {
+        key,
+        apple: i as u32,
+        other,
+        id,
+        params,
+        xi: V3::zeros(),
+        begin_s: time_s,
+        settling,
+        stats: ContactStats::default(),
+        peaks: PeakTracker::default(),
+        plastic: PlasticState::default(),
+        rolling: RollingState::default(),
+    }
+}
+
+/// Parameters, impact speed v₀ and clamped speed of a new contact of apple (radius `ri`, mass
+/// `mi`, predicted velocities `k`, orientation `q`) with wall `w` along normal `n`.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn wall_onset(
+    cfg: &ContactConfig,
+    model: &ContactModel,
+    w: WallName,
+    ri: f64,
+    mi: f64,
+    k: &Kin,
+    q: &Quat,
+    n: V3,
+    wall_v: V3,
+) -> (ContactParams, f64, f64) {
+    let vc = k.v + k.w.cross(&(n * (-ri))) - wall_v;
+    let v0 = -vc.dot(&n);
+    let vcl = law::clamp_speed(cfg, v0);
+    let side = Side::pick(cfg.side, inverse_rotate(q, -n).z);
+    let params = match model.walls[wall_index(w) as usize] {
+        WallModel::Rigid {
+            restitution_damping_time_s,
+        } => {
+            let p = law::apple_wall_params(cfg, side, vcl, ri, mi);
+            match restitution_damping_time_s {
+                Some(a) => p.with_damping_time(a),
+                None => p,
+            }
+        }
+        WallModel::Elastic(ew) => law::apple_elastic_wall_params(cfg, side, vcl, ri, mi, &ew),
+    };
+    (params, v0, vcl)
+}
+
+/// [`wall_onset`] for a new contact of apples i and j, each given as (radius, mass, predicted
+/// velocities, orientation); `n` points from j into i.
+#[inline(never)]
+fn pair_onset(
+    cfg: &ContactConfig,
+    model: &ContactModel,
+    (ri, mi, ki, qi): (f64, f64, &Kin, &Quat),
+    (rj, mj, kj, qj): (f64, f64, &Kin, &Quat),
+    n: V3,
+) -> (ContactParams, f64, f64) {
+    let vc = (ki.v + ki.w.cross(&(n * (-ri)))) - (kj.v + kj.w.cross(&(n * rj)));
+    let v0 = -vc.dot(&n);
+    let vcl = law::clamp_speed(cfg, v0);
+    let s1 = Side::pick(cfg.side, inverse_rotate(qi, -n).z);
+    let s2 = Side::pick(cfg.side, inverse_rotate(qj, n).z);
+    let mut params = law::apple_apple_params(cfg, s1, s2, vcl, ri, mi, rj, mj);
+    if let Some(a) = model.apple_apple_damping_time_s {
+        params = params.with_damping_time(a);
+    }
+    (params, v0, vcl)
+}
+
+/// The ContactBegin message of `c`.
+fn begin_message(c: &Contact, v0: f64, v_clamped: f64) -> LogMessage {
+    LogMessage::Begin(v1::ContactBegin {
+        contact_id: c.id,
+        time_s: c.begin_s,
+        apple_id: c.apple,
+        other: Some(c.other.to_msg()),
+        impact_speed_m_per_s: v0,
+        impact_speed_clamped_m_per_s: v_clamped,
+        k_n_per_m1_5: c.params.normal.k,
+        c_kg_per_m0_5_s: c.params.normal.c,
+        settling: c.settling,
+        effective_radius_m: c.params.r_star_m,
+        effective_mass_kg: c.params.m_star_kg,
+    })
+}
+
+/// The ContactPeak message of peak `index` of `c` at sample `s`.
+fn peak_message(c: &Contact, s: &PeakSample, index: u32) -> LogMessage {
+    let p = inverse_rotate(&s.q_apple, -s.normal);
+    let other_point = match c.other {
+        Body::Apple(_) => {
+            let q = inverse_rotate(&s.q_other, s.normal);
+            Some(v1::Vec3 {
+                x: q.x,
+                y: q.y,
+                z: q.z,
+            })
+        }
+        Body::Wall(_) => None,
+    };
+    LogMessage::Peak(v1::ContactPeak {
+        contact_id: c.id,
+        time_s: s.time_s,
+        apple_id: c.apple,
+        other: Some(c.other.to_msg()),
+        force_n: s.force_n,
+        overlap_m: s.overlap_m,
+        point_body_unit: Some(v1::Vec3 {
+            x: p.x,
+            y: p.y,
+            z: p.z,
+        }),
+        other_point_body_unit: other_point,
+        settling: s.settling,
+        peak_index: index,
+        effective_radius_m: c.params.r_star_m,
+    })
+}
+
+/// The messages of the end of `c` at `time_s` (its last peak, if the tracker still holds one,
+/// then the ContactEnd) pushed to `out`; returns the number of peaks (0 or 1).
+fn end_messages(
+    c: &Contact,
+    hyst: Hysteresis,
+    time_s: f64,
+    open_at_end: bool,
+    out: &mut Vec<LogMessage>,
+) -> u64 {
+    let mut c = *c;
+    let mut peaks = 0;
+    if let Some(s) = c.peaks.finish(hyst) {
+        out.push(peak_message(&c, &s, c.peaks.count - 1));
+        peaks = 1;
+    }
+    out.push(LogMessage::End(v1::ContactEnd {
+        contact_id: c.id,
+        time_s,
+        apple_id: c.apple,
+        other: Some(c.other.to_msg()),
+        duration_s: time_s - c.begin_s,
+        max_force_n: c.stats.max_force_n,
+        normal_impulse_n_s: c.stats.impulse_n_s,
+        max_overlap_m: c.stats.max_overlap_m,
+        dissipated_energy_j: c.stats.dissipated_j,
+        plastic_work_j: match c.params.plastic {
+            Some(tp) => c.plastic.plastic_work(&tp),
+            None => 0.0,
+        },
+        settling: c.settling,
+        open_at_end,
+        peak_count: c.peaks.count,
+    }));
+    peaks
+}
+
+// ---------------------------------------------------------------------------------------------
+// The parallel step.
+// ---------------------------------------------------------------------------------------------
+
+/// Contacts of one chunk of apples and the scratch of its thread in the parallel step.
+#[derive(Debug, Clone, Default)]
+struct Chunk {
+    /// Contact states; a contact lives in the chunk of its first apple.
+    slab: Vec<Contact>,
+    /// Free slots of `slab`.
+    free: Vec<u32>,
+    /// This step's open contacts of the chunk's apples, in walk order.
+    active: Vec<Active>,
+    /// This step's messages of the chunk's apples, in walk order (Begin ids not yet set).
+    events: Vec<LogMessage>,
+    staged: Vec<LogMessage>,
+    /// Slots of the contacts begun this step, in walk order.
+    begins: Vec<u32>,
+    /// Indices into `active` of this step's confirmed peaks.
+    peaks: Vec<u32>,
+    /// Force and torque terms of each entry of `active`.
+    out: Vec<Out>,
+    /// Index into `active` of the first excessive overlap of this step.
+    bad: Option<usize>,
+    /// Contacts opened and closed this step.
+    opened: usize,
+    closed: usize,
+    /// Sum of the position components of the chunk's apples (finiteness test).
+    pos_sum: f64,
+}
+
+impl Chunk {
+    fn alloc(&mut self, c: Contact) -> u32 {
+        self.opened += 1;
+        self.store(c)
+    }
+
+    /// Put `c` into a free slot (or a new one) and return the slot.
+    fn store(&mut self, c: Contact) -> u32 {
+        match self.free.pop() {
+            Some(sl) => {
+                self.slab[sl as usize] = c;
+                sl
+            }
+            None => {
+                self.slab.push(c);
+                (self.slab.len() - 1) as u32
+            }
+        }
+    }
+}
+
+/// What the other apple of a contact gets when it is in a later chunk (see [`Out`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct Cross {
+    f: V3,
+    tj: V3,
+    j: u32,
+}
+
+/// Force and torques of one contact of the parallel step, added to its apples by their owners.
+#[derive(Debug, Clone, Copy, Default)]
+struct Out {
+    /// Force on the first apple (N); the other apple gets −f.
+    f: V3,
+    /// Torque term of the first apple (arm × f, plus the rolling torque when on).
+    ti: V3,
+    /// Torque term of the other apple: arm × f without rolling resistance (subtracted), with
+    /// it arm × (−f) − rolling torque (added), as in the serial accumulation.
+    tj: V3,
+}
+
+/// The world's own thread pool. A clone of the world gets none and builds its own on its first
+/// parallel step, so that two worlds never share the threads that wait for each other at the
+/// step's barriers.
+#[derive(Debug, Default)]
+struct PoolCell(Option<std::sync::Arc<rayon::ThreadPool>>);
+
+impl Clone for PoolCell {
+    fn clone(&self) -> Self {
+        PoolCell(None)
+    }
+}
+
+/// Indexed read access to per-apple values: one slice (serial) or the per-thread parts of the
+/// parallel step.
+trait At<T> {
+    fn at(&self, j: usize) -> &T;
+}
+
+impl<T> At<T> for [T] {
+    #[inline(always)]
+    fn at(&self, j: usize) -> &T {
+        &self[j]
+    }
+}
+
+/// An array read through the per-chunk parts it is split into (`starts[c]` is the first index
+/// of part c).
+struct Parts<'a, T> {
+    starts: &'a [usize],
+    parts: Vec<&'a [T]>,
+}
+
+impl<T> At<T> for Parts<'_, T> {
+    #[inline(always)]
+    fn at(&self, j: usize) -> &T {
+        let mut c = self.parts.len() - 1;
+        while self.starts[c] > j {
+            c -= 1;
+        }
+        &self.parts[c][j - self.starts[c]]
+    }
+}
+
+/// Split `v` at the ascending offsets `cuts` (first 0, last `v.len()`) into `cuts.len() − 1`
+/// consecutive parts.
+fn split_parts<'a, T>(mut v: &'a mut [T], cuts: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(cuts.len().saturating_sub(1));
+    for w in cuts.windows(2) {
+        let (a, b) = std::mem::take(&mut v).split_at_mut(w[1] - w[0]);
+        out.push(a);
+        v = b;
+    }
+    out
+}
+
+/// A barrier for the threads of one parallel step: spins (the waits are a few microseconds),
+/// then yields. If a thread panics inside the step the others panic at the barrier instead of
+/// waiting for ever.
+struct SpinBarrier {
+    threads: usize,
+    count: std::sync::atomic::AtomicUsize,
+    generation: std::sync::atomic::AtomicUsize,
+    poisoned: std::sync::atomic::AtomicBool,
+}
+
+impl SpinBarrier {
+    fn new(threads: usize) -> Self {
+        SpinBarrier {
+            threads,
+            count: 0.into(),
+            generation: 0.into(),
+            poisoned: false.into(),
+        }
+    }
+
+    fn wait(&self) {
+        use std::sync::atomic::Ordering::{AcqRel, Acquire, Relaxed, Release};
+        let g = self.generation.load(Acquire);
+        if self.count.fetch_add(1, AcqRel) + 1 == self.threads {
+            self.count.store(0, Relaxed);
+            self.generation.store(g + 1, Release);
+            return;
+        }
+        let mut spins = 0u32;
+        while self.generation.load(Acquire) == g {
+            if self.poisoned.load(Relaxed) {
+                panic!("another thread of the parallel step panicked");
+            }
+            if spins < 1 << 10 {
+                spins += 1;
+                std::hint::spin_loop();
+            } else {
+                std::thread::yield_now();
+            }
+        }
+    }
+}
+
+/// Marks the barrier poisoned when its thread unwinds.
+struct PoisonOnPanic<'a>(&'a SpinBarrier);
+
+impl Drop for PoisonOnPanic<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0
+                .poisoned
+                .store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+}
+
+/// What one thread of the parallel step owns: the entries of its chunk's apples.
+struct Own<'a> {
+    force: &'a mut [V3],
+    torque: &'a mut [V3],
+    vel: &'a mut [V3],
+    omega: &'a mut [V3],
+    wall_slot: &'a mut [u32],
+    ke_of: &'a mut [f64],
+    ch: &'a mut Chunk,
+}
+
+/// What every thread of the parallel step reads.
+struct Shared<'a> {
+    bounds: &'a [usize],
+    /// First neighbour-list index of each chunk (`nlist.start[bounds[c]]`).
+    pbase: &'a [usize],
+    radius: &'a [f64],
+    mass: &'a [f64],
+    inertia: &'a [f64],
+    inv_mass: &'a [f64],
+    inv_inertia: &'a [f64],
+    pos_at_build: &'a [V3],
+    wall_mask: &'a [u8],
+    walls: &'a [WallName],
+    planes: [(V3, f64); 6],
+    start: &'a [u32],
+    list: &'a [u32],
+    cfg: &'a ContactConfig,
+    model: &'a ContactModel,
+    hyst: Hysteresis,
+    time_s: f64,
+    dt: f64,
+    settling: bool,
+    wall_v: V3,
+    has_roll: bool,
+    need_rebuild: bool,
+}
+
+type Lock<'a, T> = std::sync::RwLock<&'a mut [T]>;
+
+/// A lock per part.
+fn locks<T>(parts: Vec<&mut [T]>) -> Vec<Lock<'_, T>> {
+    parts.into_iter().map(std::sync::RwLock::new).collect()
+}
+
+/// Read guards of every chunk's part of an array.
+fn read_all<'g, T>(locks: &'g [Lock<'_, T>]) -> Vec<std::sync::RwLockReadGuard<'g, &'g mut [T]>> {
+    locks
+        .iter()
+        .map(|l| l.read().unwrap_or_else(|e| e.into_inner()))
+        .collect()
+}
+
+impl World {
+    /// The chunk that holds the contacts of apple `i`.
+    fn chunk_of(&self, i: usize) -> usize {
+        let mut c = self.chunks.len() - 1;
+        while self.bounds[c] > i {
+            c -= 1;
+        }
+        c
+    }
+
+    /// Split the apples into `t` chunks of (nearly) equal size and move every open contact to
+    /// the slab of its apple's chunk (slots change; nothing else does).
+    fn repartition(&mut self, t: usize) {
+        let n = self.len();
+        let t = t.max(1);
+        if self.chunks.len() == t {
+            return;
+        }
+        let bounds: Vec<usize> = (0..=t).map(|c| n * c / t).collect();
+        let old = std::mem::take(&mut self.chunks);
+        let old_bounds = std::mem::replace(&mut self.bounds, bounds);
+        let mut new: Vec<Chunk> = (0..t).map(|_| Chunk::default()).collect();
+        let built = self.nlist.start.len() == n + 1;
+        let (mut oc, mut nc) = (0, 0);
+        for i in 0..n {
+            while old_bounds[oc + 1] <= i {
+                oc += 1;
+            }
+            while self.bounds[nc + 1] <= i {
+                nc += 1;
+            }
+            let mut move_slot = |sl: &mut u32| {
+                if *sl != NONE {
+                    *sl = new[nc].store(old[oc].slab[*sl as usize]);
+                }
+            };
+            for sl in &mut self.wall_slot[6 * i..6 * i + 6] {
+                move_slot(sl);
+            }
+            if built {
+                let (a, b) = (
+                    self.nlist.start[i] as usize,
+                    self.nlist.start[i + 1] as usize,
+                );
+                for sl in &mut self.pair_slot[a..b] {
+                    move_slot(sl);
+                }
+            }
+        }
+        self.chunks = new;
+    }
+
+    /// Move the chunk bounds so that the chunks have about equal work ([`WEIGHT_APPLE`] per
+    /// apple plus [`WEIGHT_CONTACT`] per open contact it holds). Only the
+    /// contacts of apples that change chunk move; nothing is done while the largest chunk is
+    /// within 2 % of the ideal.
+    fn rebalance(&mut self) {
+        let n = self.len();
+        let t = self.chunks.len();
+        if t < 2 || self.nlist.start.len() != n + 1 {
+            return;
+        }
+        self.weight.clear();
+        let mut total = 0u64;
+        for i in 0..n {
+            let (a, b) = (
+                self.nlist.start[i] as usize,
+                self.nlist.start[i + 1] as usize,
+            );
+            let open = self.wall_slot[6 * i..6 * i + 6]
+                .iter()
+                .chain(&self.pair_slot[a..b])
+                .filter(|&&s| s != NONE)
+                .count() as u64;
+            let w = WEIGHT_APPLE + WEIGHT_CONTACT * open;
+            total += w;
+            self.weight.push(total);
+        }
+        // weight[i] is now the cumulative weight of apples 0..=i.
+        let chunk_w = |b: &[usize], c: usize| -> u64 {
+            let hi = if b[c + 1] == 0 {
+                0
+            } else {
+                self.weight[b[c + 1] - 1]
+            };
+            let lo = if b[c] == 0 { 0 } else { self.weight[b[c] - 1] };
+            hi - lo
+        };
+        let ideal = total.div_ceil(t as u64);
+        let worst = (0..t).map(|c| chunk_w(&self.bounds, c)).max().unwrap_or(0);
+        if worst * 100 <= ideal * 102 {
+            return;
+        }
+        let mut bounds = vec![0usize; t + 1];
+        bounds[t] = n;
+        for (c, b) in bounds.iter_mut().enumerate().take(t).skip(1) {
+            let target = total * c as u64 / t as u64;
+            *b = self.weight.partition_point(|&w| w <= target);
+        }
+        for c in 1..=t {
+            bounds[c] = bounds[c].max(bounds[c - 1]);
+        }
+        let old_bounds = std::mem::replace(&mut self.bounds, bounds);
+        let (mut oc, mut nc) = (0, 0);
+        for i in 0..n {
+            while old_bounds[oc + 1] <= i {
+                oc += 1;
+            }
+            while self.bounds[nc + 1] <= i {
+                nc += 1;
+            }
+            if oc == nc {
+                continue;
+            }
+            let (a, b) = (
+                self.nlist.start[i] as usize,
+                self.nlist.start[i + 1] as usize,
+            );
+            let slots = self.wall_slot[6 * i..6 * i + 6]
+                .iter_mut()
+                .chain(self.pair_slot[a..b].iter_mut());
+            for sl in slots {
+                if *sl != NONE {
+                    let c = self.chunks[oc].slab[*sl as usize];
+                    self.chunks[oc].free.push(*sl);
+                    *sl = self.chunks[nc].store(c);
+                }
+            }
+        }
+    }
+
+    /// One step on the world's pool (see the module documentation): one rayon broadcast per
+    /// step (two when the neighbour list is rebuilt), each thread working on its chunk of
+    /// apples with a spin barrier between the phases.
+    fn step_parallel(
+        &mut self,
+        kd: &KickDrift,
+        pool: &rayon::ThreadPool,
+    ) -> Result<(), Instability> {
+        let t = pool.current_num_threads();
+        self.repartition(t);
+        if self.region(kd, true, pool) {
+            self.rebuild_neighbours();
+            self.rebalance();
+            self.region(kd, false, pool);
+        }
+        // Messages in walk order: chunk after chunk; contact ids are given here, in that order.
+        let mut events = std::mem::take(&mut self.events);
+        let (mut next_id, mut begun, mut peaks) = (self.next_id, 0u64, 0u64);
+        let mut pos_sum = 0.0;
+        let mut bad = None;
+        for (c, ch) in self.chunks.iter_mut().enumerate() {
+            let mut b = 0;
+            for m in ch.events.drain(..) {
+                match m {
+                    LogMessage::Begin(mut x) => {
+                        x.contact_id = next_id;
+                        ch.slab[ch.begins[b] as usize].id = next_id;
+                        next_id += 1;
+                        begun += 1;
+                        b += 1;
+                        events.push(LogMessage::Begin(x));
+                    }
+                    LogMessage::Peak(x) => {
+                        peaks += 1;
+                        events.push(LogMessage::Peak(x));
+                    }
+                    m => events.push(m),
+                }
+            }
+            self.open = self.open + ch.opened - ch.closed;
+            pos_sum += ch.pos_sum;
+            if bad.is_none() {
+                bad = ch.bad.map(|k| (c, k));
+            }
+        }
+        self.events = events;
+        self.next_id = next_id;
+        self.contacts_begun += begun;
+        self.peaks_emitted += peaks;
+        let n = self.len();
+        let mut ke = 0.0;
+        for &e in &self.ke_of[..n] {
+            ke += e;
+        }
+        let res = match bad {
+            Some((c, k)) => {
+                let a = self.chunks[c].active[k];
+                Err(self.overlap_error(&self.chunks[c].slab[a.slot as usize], &a))
+            }
+            None => Ok(()),
+        };
+        self.finish_step(ke, pos_sum, res)
+    }
+
+    /// One broadcast on `pool`: with `k1`, the first half kick and drift of each chunk, then
+    /// (unless the neighbour list must be rebuilt: returns `true` right after the kick)
+    /// detection and contact laws of each chunk, a barrier, and each apple's force sum and
+    /// second half kick.
+    fn region(&mut self, kd: &KickDrift, k1: bool, pool: &rayon::ThreadPool) -> bool {
+        use std::sync::{Mutex, RwLock};
+        let n = self.pos.len();
+        let t = self.chunks.len();
+        let built = self.nlist.start.len() == n + 1;
+        let pbase: Vec<usize> = self
+            .bounds
+            .iter()
+            .map(|&b| {
+                if built {
+                    self.nlist.start[b] as usize
+                } else {
+                    0
+                }
+            })
+            .collect();
+        let wall_cuts: Vec<usize> = self.bounds.iter().map(|&b| 6 * b).collect();
+        let planes = self.wall_planes();
+        self.ke_of.resize(n, 0.0);
+        self.crosses.resize_with(t, Vec::new);
+        let World {
+            pos,
+            quat,
+            kin,
+            force,
+            torque,
+            vel,
+            omega,
+            ke_of,
+            wall_slot,
+            pair_slot,
+            chunks,
+            crosses,
+            radius,
+            mass,
+            inertia,
+            inv_mass,
+            inv_inertia,
+            pos_at_build,
+            nlist,
+            wall_mask,
+            walls,
+            cfg,
+            model,
+            hyst,
+            time_s,
+            dt_s,
+            settling,
+            need_rebuild,
+            bounds,
+            box_pose,
+            ..
+        } = self;
+        let bounds: &[usize] = bounds;
+        let sh = Shared {
+            bounds,
+            pbase: &pbase,
+            radius,
+            mass,
+            inertia,
+            inv_mass,
+            inv_inertia,
+            pos_at_build,
+            wall_mask,
+            walls,
+            planes,
+            start: &nlist.start,
+            list: &nlist.list,
+            cfg,
+            model,
+            hyst: *hyst,
+            time_s: *time_s,
+            dt: *dt_s,
+            settling: *settling,
+            wall_v: V3::new(0.0, 0.0, box_pose.v_m_per_s),
+            has_roll: cfg.rolling_resistance > 0.0 || cfg.twisting_resistance > 0.0,
+            need_rebuild: *need_rebuild,
+        };
+        let pos_l: Vec<Lock<V3>> = locks(split_parts(&mut pos[..n], bounds));
+        let quat_l: Vec<Lock<Quat>> = locks(split_parts(&mut quat[..n], bounds));
+        let kin_l: Vec<Lock<Kin>> = locks(split_parts(&mut kin[..n], bounds));
+        let pair_l: Vec<Lock<u32>> = locks(split_parts(&mut pair_slot[..], &pbase));
+        let cross_l: Vec<RwLock<&mut Vec<Cross>>> = crosses.iter_mut().map(RwLock::new).collect();
+        let own: Vec<Mutex<Own>> = split_parts(&mut force[..n], bounds)
+            .into_iter()
+            .zip(split_parts(&mut torque[..n], bounds))
+            .zip(split_parts(&mut vel[..n], bounds))
+            .zip(split_parts(&mut omega[..n], bounds))
+            .zip(split_parts(&mut wall_slot[..6 * n], &wall_cuts))
+            .zip(split_parts(&mut ke_of[..n], bounds))
+            .zip(chunks.iter_mut())
+            .map(
+                |((((((force, torque), vel), omega), wall_slot), ke_of), ch)| {
+                    Mutex::new(Own {
+                        force,
+                        torque,
+                        vel,
+                        omega,
+                        wall_slot,
+                        ke_of,
+                        ch,
+                    })
+                },
+            )
+            .collect();
+        let barrier = SpinBarrier::new(t);
+        let moved = std::sync::atomic::AtomicBool::new(false);
+        let work = |tid: usize| -> bool {
+            use std::sync::atomic::Ordering::Relaxed;
+            let _poison = PoisonOnPanic(&barrier);
+            let mut me = own[tid].lock().unwrap_or_else(|e| e.into_inner());
+            let me = &mut *me;
+            let (lo, hi) = (sh.bounds[tid], sh.bounds[tid + 1]);
+            if k1 {
+                let mut p = pos_l[tid].write().unwrap_or_else(|e| e.into_inner());
+                let mut q = quat_l[tid].write().unwrap_or_else(|e| e.into_inner());
+                let mut k = kin_l[tid].write().unwrap_or_else(|e| e.into_inner());
+                let mut mv = false;
+                for x in 0..hi - lo {
+                    let i = lo + x;
+                    mv |= kd.apply(
+                        &mut me.force[x],
+                        &mut me.torque[x],
+                        &mut me.vel[x],
+                        &mut me.omega[x],
+                        &mut p[x],
+                        &mut q[x],
+                        &mut k[x],
+                        sh.inv_mass[i],
+                        sh.inv_inertia[i],
+                        sh.mass[i],
+                        &sh.pos_at_build[i],
+                    );
+                }
+                drop((p, q, k));
+                if mv {
+                    moved.store(true, Relaxed);
+                }
+                barrier.wait();
+                if moved.load(Relaxed) || sh.need_rebuild {
+                    return true;
+                }
+            }
+            let pos_g = read_all(&pos_l);
+            let quat_g = read_all(&quat_l);
+            let kin_g = read_all(&kin_l);
+            let starts = &sh.bounds[..t];
+            let pos_p = Parts {
+                starts,
+                parts: pos_g.iter().map(|g| &***g).collect(),
+            };
+            let quat_p = Parts {
+                starts,
+                parts: quat_g.iter().map(|g| &***g).collect(),
+            };
+            let kin_p = Parts {
+                starts,
+                parts: kin_g.iter().map(|g| &***g).collect(),
+            };
+            {
+                let mut ps = pair_l[tid].write().unwrap_or_else(|e| e.into_inner());
+                let mut cross = cross_l[tid].write().unwrap_or_else(|e| e.into_inner());
+                detect_chunk(
+                    &sh,
+                    tid,
+                    &pos_p,
+                    &kin_p,
+                    &quat_p,
+                    me.wall_slot,
+                    &mut ps,
+                    me.ch,
+                );
+                laws_chunk(&sh, tid, &kin_p, &quat_p, me.ch, &mut cross);
+            }
+            barrier.wait();
+            let cross_g: Vec<_> = cross_l[..tid]
+                .iter()
+                .map(|l| l.read().unwrap_or_else(|e| e.into_inner()))
+                .collect();
+            let earlier: Vec<&[Cross]> = cross_g.iter().map(|g| g.as_slice()).collect();
+            accumulate_chunk(&sh, kd.hdt, tid, &earlier, &pos_p, me);
+            false
+        };
+        let stopped = pool.broadcast(|ctx| work(ctx.index()));
+        stopped[0]
+    }
+}
+
+/// Detection of the open contacts of the apples of chunk `tid`, in walk order, with their
+/// Begin/End messages (ids set later) into the chunk (as [`World::detect`] does for all).
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn detect_chunk(
+    sh: &Shared,
+    tid: usize,
+    pos: &Parts<V3>,
+    kin: &Parts<Kin>,
+    quat: &Parts<Quat>,
+    wall_slot: &mut [u32],
+    pair_slot: &mut [u32],
+    ch: &mut Chunk,
+) {
+    let (lo, hi) = (sh.bounds[tid], sh.bounds[tid + 1]);
+    let pb = sh.pbase[tid];
+    ch.active.clear();
+    ch.events.clear();
+    ch.begins.clear();
+    ch.opened = 0;
+    ch.closed = 0;
+    for i in lo..hi {
+        let xi = *pos.at(i);
+        let ri = sh.radius[i];
+        let mut mask = sh.wall_mask[i];
+        while mask != 0 {
+            let wi = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            let w = sh.walls[wi];
+            let (n, offset) = sh.planes[wi];
+            let delta = ri - (n.dot(&xi) - offset);
+            let si = 6 * (i - lo) + wall_index(w) as usize;
+            let mut sl = wall_slot[si];
+            if delta <= 0.0 {
+                if sl != NONE {
+                    end_messages(
+                        &ch.slab[sl as usize],
+                        sh.hyst,
+                        sh.time_s,
+                        false,
+                        &mut ch.events,
+                    );
+                    ch.free.push(sl);
+                    ch.closed += 1;
+                    wall_slot[si] = NONE;
+                }
+                continue;
+            }
+            if sl == NONE {
+                let (params, v0, vcl) = wall_onset(
+                    sh.cfg,
+                    sh.model,
+                    w,
+                    ri,
+                    sh.mass[i],
+                    kin.at(i),
+                    quat.at(i),
+                    n,
+                    sh.wall_v,
+                );
+                let key = ((i as u64) << 32) | wall_index(w);
+                let c = fresh_contact(
+                    i,
+                    Body::Wall(w),
+                    key,
+                    u64::MAX,
+                    params,
+                    sh.time_s,
+                    sh.settling,
+                );
+                ch.events.push(begin_message(&c, v0, vcl));
+                sl = ch.alloc(c);
+                ch.begins.push(sl);
+                wall_slot[si] = sl;
+            }
+            ch.active.push(Active {
+                slot: sl,
+                i: i as u32,
+                j: NONE,
+                ev: ch.events.len() as u32,
+                delta,
+                n,
+            });
+        }
+        let (s, e) = (sh.start[i] as usize, sh.start[i + 1] as usize);
+        for idx in s..e {
+            let j = sh.list[idx] as usize;
+            let d = xi - pos.at(j);
+            let sum = ri + sh.radius[j];
+            let d2 = d.norm_squared();
+            let mut sl = pair_slot[idx - pb];
+            if d2 >= sum * sum {
+                if sl != NONE {
+                    end_messages(
+                        &ch.slab[sl as usize],
+                        sh.hyst,
+                        sh.time_s,
+                        false,
+                        &mut ch.events,
+                    );
+                    ch.free.push(sl);
+                    ch.closed += 1;
+                    pair_slot[idx - pb] = NONE;
+                }
+                continue;
+            }
+            let dist = d2.sqrt();
+            let delta = sum - dist;
+            let n = d * (1.0 / dist);
+            if sl == NONE {
+                let (params, v0, vcl) = pair_onset(
+                    sh.cfg,
+                    sh.model,
+                    (ri, sh.mass[i], kin.at(i), quat.at(i)),
+                    (sh.radius[j], sh.mass[j], kin.at(j), quat.at(j)),
+                    n,
+                );
+                let key = ((i as u64) << 32) | (8 + j as u64);
+                let c = fresh_contact(
+                    i,
+                    Body::Apple(j as u32),
+                    key,
+                    u64::MAX,
+                    params,
+                    sh.time_s,
+                    sh.settling,
+                );
+                ch.events.push(begin_message(&c, v0, vcl));
+                sl = ch.alloc(c);
+                ch.begins.push(sl);
+                pair_slot[idx - pb] = sl;
+            }
+            ch.active.push(Active {
+                slot: sl,
+                i: i as u32,
+                j: j as u32,
+                ev: ch.events.len() as u32,
+                delta,
+                n,
+            });
+        }
+    }
+}
+
+/// Contact laws of the chunk's open contacts (spring rotations first, as in the serial pass);
+/// each contact's force and torque terms go to `out` at its slot; peaks are put into the
+/// chunk's messages where the walk meets them.
+#[inline(never)]
+fn laws_chunk(
+    sh: &Shared,
+    tid: usize,
+    kin: &Parts<Kin>,
+    quat: &Parts<Quat>,
+    ch: &mut Chunk,
+    cross: &mut Vec<Cross>,
+) {
+    let hi = sh.bounds[tid + 1];
+    let ctx = LawCtx {
+        dt: sh.dt,
+        time_s: sh.time_s,
+        settling: sh.settling,
+        hyst: sh.hyst,
+        cfg: sh.cfg,
+        wall_v: sh.wall_v,
+        kin,
+        quat,
+        inertia: sh.inertia,
+        mass: sh.mass,
+    };
+    let slab = &mut ch.slab;
+    ch.out.clear();
+    cross.clear();
+    for a in ch.active.iter() {
+        law::rotate_spring(&mut slab[a.slot as usize].xi, a.n);
+    }
+    ch.peaks.clear();
+    ch.bad = None;
+    for (k, a) in ch.active.iter().enumerate() {
+        let o = ctx.rest(&mut slab[a.slot as usize], a);
+        let arm_i = a.n * (-kin.at(a.i as usize).r);
+        let (ti, tj) = if a.j == NONE {
+            if sh.has_roll {
+                (arm_i.cross(&o.f) + o.roll, V3::zeros())
+            } else {
+                (arm_i.cross(&o.f), V3::zeros())
+            }
+        } else {
+            let arm_j = a.n * kin.at(a.j as usize).r;
+            if sh.has_roll {
+                (arm_i.cross(&o.f) + o.roll, arm_j.cross(&(-o.f)) - o.roll)
+            } else {
+                (arm_i.cross(&o.f), arm_j.cross(&o.f))
+            }
+        };
+        ch.out.push(Out { f: o.f, ti, tj });
+        if a.j != NONE && a.j as usize >= hi {
+            cross.push(Cross { f: o.f, tj, j: a.j });
+        }
+        if o.bad && ch.bad.is_none() {
+            ch.bad = Some(k);
+        }
+        if o.peak {
+            ch.peaks.push(k as u32);
+        }
+    }
+    if !ch.peaks.is_empty() {
+        ch.staged.clear();
+        ch.staged.append(&mut ch.events);
+        let mut staged_it = ch.staged.drain(..);
+        let mut flushed = 0usize;
+        for &k in &ch.peaks {
+            let a = &ch.active[k as usize];
+            let upto = a.ev as usize;
+            ch.events
+                .extend(staged_it.by_ref().take(upto.saturating_sub(flushed)));
+            flushed = flushed.max(upto);
+            let c = &slab[a.slot as usize];
+            if let Some(s) = c.peaks.confirmed() {
+                debug_assert!(c.id != u64::MAX, "a peak on the step a contact begins");
+                ch.events.push(peak_message(c, s, c.peaks.count - 1));
+            }
+        }
+        ch.events.extend(staged_it);
+    }
+}
+
+/// Force and torque sums of the chunk's apples in the serial walk order, then the second half
+/// kick. In that order an apple x gets first the terms of the pairs (i, x), i < x ascending,
+/// then those of its own contacts (walls, then pairs (x, j), j ascending). The pairs (i, x)
+/// with i in an earlier chunk are in that chunk's `Cross` list (chunks in order, each in walk
+/// order), then come those with i in this chunk (its `active` list is in walk order).
+#[inline(never)]
+fn accumulate_chunk(
+    sh: &Shared,
+    hdt: f64,
+    tid: usize,
+    earlier: &[&[Cross]],
+    pos: &Parts<V3>,
+    me: &mut Own,
+) {
+    let (lo, hi) = (sh.bounds[tid], sh.bounds[tid + 1]);
+    let force = &mut *me.force;
+    let torque = &mut *me.torque;
+    for cr in earlier {
+        for e in cr.iter() {
+            let j = e.j as usize;
+            if j < lo || j >= hi {
+                continue;
+            }
+            force[j - lo] -= e.f;
+            if sh.has_roll {
+                torque[j - lo] += e.tj;
+            } else {
+                torque[j - lo] -= e.tj;
+            }
+        }
+    }
+    let ch = &mut *me.ch;
+    for (a, o) in ch.active.iter().zip(&ch.out) {
+        if a.j != NONE && (a.j as usize) < hi {
+            let j = a.j as usize - lo;
+            force[j] -= o.f;
+            if sh.has_roll {
+                torque[j] += o.tj;
+            } else {
+                torque[j] -= o.tj;
+            }
+        }
+    }
+    for (a, o) in ch.active.iter().zip(&ch.out) {
+        let i = a.i as usize - lo;
+        force[i] += o.f;
+        torque[i] += o.ti;
+    }
+    let mut pos_sum = 0.0;
+    for x in lo..hi {
+        let xl = x - lo;
+        let (ek, ps) = second_kick(
+            &mut me.vel[xl],
+            &mut me.omega[xl],
+            &force[xl],
+            &torque[xl],
+            sh.inv_mass[x] * hdt,
+            sh.inv_inertia[x] * hdt,
+            sh.mass[x],
+            sh.inertia[x],
+            pos.at(x),
+        );
+        me.ke_of[xl] = ek;
+        pos_sum += ps;
+    }
+    ch.pos_sum = pos_sum;
 }
