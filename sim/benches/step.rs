@@ -100,17 +100,12 @@ fn time_steps(w: &mut World, n: u32, threads: usize, timed: u64) -> f64 {
     let r0 = w.rebuilds;
     let t = Instant::now();
     let c0 = cpu_s(true);
-    // Stepped from inside the world's pool (as `run` does), so that this thread is a worker.
-    let pool = w.thread_pool();
-    let mut go = || {
-        for _ in 0..timed {
-            w.step().expect("stable");
-            w.events.clear();
-        }
-    };
-    match pool {
-        Some(p) => p.install(go),
-        None => go(),
+    // Stepped from this thread, outside the world's pool, as `run` does (2026-12-14, parallel
+    // step with one broadcast per step: 0.61–0.67 s wall for the bulk bin's 4000 steps against
+    // 0.71–0.72 s when stepped from inside the pool).
+    for _ in 0..timed {
+        w.step().expect("stable");
+        w.events.clear();
     }
     let wall = t.elapsed().as_secs_f64();
     let cpu = cpu_s(true) - c0;

@@ -25,6 +25,18 @@ pub struct NeighbourList {
 impl NeighbourList {
     /// Rebuild for `pos`/`radius` with the given skin (m).
     pub fn build(&mut self, pos: &[V3], radius: &[f64], skin_m: f64) {
+        self.build_on(pos, radius, skin_m, None);
+    }
+
+    /// [`NeighbourList::build`], with the rows of the apples split over the threads of `pool`
+    /// if given (same list).
+    pub fn build_on(
+        &mut self,
+        pos: &[V3],
+        radius: &[f64],
+        skin_m: f64,
+        pool: Option<&rayon::ThreadPool>,
+    ) {
         let n = pos.len();
         self.start.clear();
         self.list.clear();
@@ -85,33 +97,49 @@ impl NeighbourList {
                 *slot += 1;
             }
         }
-        for i in 0..n {
-            self.row.clear();
-            let (cx, cy, cz) = coord(pos[i]);
-            let pi = pos[i];
-            let ri = radius[i];
-            for z in cz.saturating_sub(1)..=(cz + 1).min(nz - 1) {
-                for y in cy.saturating_sub(1)..=(cy + 1).min(ny - 1) {
-                    let x0 = cx.saturating_sub(1);
-                    let x1 = (cx + 1).min(nx - 1);
-                    let c0 = (z * ny + y) * nx + x0;
-                    let c1 = (z * ny + y) * nx + x1;
-                    let a = self.cell_start[c0] as usize;
-                    let b = self.cell_start[c1 + 1] as usize;
-                    for &j in &self.sorted[a..b] {
-                        if (j as usize) <= i {
-                            continue;
-                        }
-                        let cut = ri + radius[j as usize] + skin_m;
-                        if (pos[j as usize] - pi).norm_squared() < cut * cut {
-                            self.row.push(j);
-                        }
-                    }
+        let g = Cells {
+            lo,
+            inv,
+            nx,
+            ny,
+            nz,
+            cell_start: &self.cell_start,
+            sorted: &self.sorted,
+        };
+        match pool {
+            Some(p) if p.current_num_threads() > 1 && n >= 2 * p.current_num_threads() => {
+                // Rows of contiguous apple ranges on the pool's threads, then concatenated in
+                // apple order: the same list as the serial loop.
+                let t = p.current_num_threads();
+                let parts: Vec<(Vec<u32>, Vec<u32>)> = p.install(|| {
+                    use rayon::prelude::*;
+                    (0..t)
+                        .into_par_iter()
+                        .map(|c| {
+                            let (mut row, mut list, mut ends) =
+                                (Vec::new(), Vec::new(), Vec::new());
+                            for i in n * c / t..n * (c + 1) / t {
+                                g.row(i, pos, radius, skin_m, &mut row);
+                                list.extend_from_slice(&row);
+                                ends.push(list.len() as u32);
+                            }
+                            (list, ends)
+                        })
+                        .collect()
+                });
+                for (list, ends) in &parts {
+                    let base = self.list.len() as u32;
+                    self.list.extend_from_slice(list);
+                    self.start.extend(ends.iter().map(|e| base + e));
                 }
             }
-            self.row.sort_unstable();
-            self.list.extend_from_slice(&self.row);
-            self.start.push(self.list.len() as u32);
+            _ => {
+                for i in 0..n {
+                    g.row(i, pos, radius, skin_m, &mut self.row);
+                    self.list.extend_from_slice(&self.row);
+                    self.start.push(self.list.len() as u32);
+                }
+            }
         }
     }
 
@@ -139,4 +167,94 @@ pub fn brute_force_pairs(pos: &[V3], radius: &[f64], skin_m: f64) -> Vec<(u32, u
         }
     }
     out
+}
+
+/// The binned apples of one build.
+struct Cells<'a> {
+    lo: V3,
+    inv: f64,
+    nx: usize,
+    ny: usize,
+    nz: usize,
+    cell_start: &'a [u32],
+    sorted: &'a [u32],
+}
+
+impl Cells<'_> {
+    /// Neighbours j > i of apple i within R_i + R_j + skin, ascending, into `row`.
+    #[inline]
+    fn row(&self, i: usize, pos: &[V3], radius: &[f64], skin_m: f64, row: &mut Vec<u32>) {
+        let (nx, ny, nz) = (self.nx, self.ny, self.nz);
+        let p = pos[i];
+        let cx = (((p.x - self.lo.x) * self.inv) as usize).min(nx - 1);
+        let cy = (((p.y - self.lo.y) * self.inv) as usize).min(ny - 1);
+        let cz = (((p.z - self.lo.z) * self.inv) as usize).min(nz - 1);
+        row.clear();
+        let pi = p;
+        let ri = radius[i];
+        for z in cz.saturating_sub(1)..=(cz + 1).min(nz - 1) {
+            for y in cy.saturating_sub(1)..=(cy + 1).min(ny - 1) {
+                let x0 = cx.saturating_sub(1);
+                let x1 = (cx + 1).min(nx - 1);
+                let c0 = (z * ny + y) * nx + x0;
+                let c1 = (z * ny + y) * nx + x1;
+                let a = self.cell_start[c0] as usize;
+                let b = self.cell_start[c1 + 1] as usize;
+                for &j in &self.sorted[a..b] {
+                    if (j as usize) <= i {
+                        continue;
+                    }
+                    let cut = ri + radius[j as usize] + skin_m;
+                    if (pos[j as usize] - pi).norm_squared() < cut * cut {
+                        row.push(j);
+                    }
+                }
+            }
+        }
+        row.sort_unstable();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rows built on a pool are the serial list, and both are the brute-force pairs.
+    #[test]
+    fn rows_on_a_pool_are_the_serial_list() {
+        // 500 apples on a jittered lattice (deterministic), radii 36.8–38.8 mm, skin 11.6 mm.
+        let mut pos = Vec::new();
+        let mut radius = Vec::new();
+        let mut h = 12345u64;
+        let mut rnd = || {
+            h ^= h << 13;
+            h ^= h >> 7;
+            h ^= h << 17;
+            (h % 1_000_000) as f64 / 1e6
+        };
+        for k in 0..500 {
+            let (x, y, z) = ((k % 10) as f64, ((k / 10) % 10) as f64, (k / 100) as f64);
+            pos.push(V3::new(
+                0.078 * x + 0.01 * rnd(),
+                0.078 * y + 0.01 * rnd(),
+                0.078 * z + 0.01 * rnd(),
+            ));
+            radius.push(0.0368 + 0.002 * rnd());
+        }
+        let skin = 0.3 * 0.0388;
+        let mut serial = NeighbourList::default();
+        serial.build(&pos, &radius, skin);
+        assert_eq!(serial.pairs(), brute_force_pairs(&pos, &radius, skin));
+        assert!(serial.list.len() > 1000, "{} pairs", serial.list.len());
+        for threads in [2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut par = NeighbourList::default();
+            par.build_on(&pos, &radius, skin, Some(&pool));
+            assert_eq!(par.start, serial.start, "{threads} threads");
+            assert_eq!(par.list, serial.list, "{threads} threads");
+        }
+    }
 }

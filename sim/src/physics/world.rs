@@ -217,7 +217,10 @@ pub struct Contact {
 /// Fixed settings of the step (ours where marked).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepSettings {
-    /// Verlet skin (m) of the neighbour list **(ours: 0.1 × largest radius)**; the list is
+    /// Verlet skin (m) of the neighbour list **(ours: 0.3 × largest radius; it only decides
+    /// which candidate pairs are tested, not the results: 0.1 gave the same bytes, and 0.3 is
+    /// 2–3 % faster in the serial bulk bin and ~8 % with two threads, where the rebuild is
+    /// the largest serial part; neutral in signal3, BENCHMARKS.md (d) Session 3)**; the list is
     /// rebuilt when an apple has moved more than half of it.
     pub skin_m: f64,
 }
@@ -653,7 +656,7 @@ impl World {
                 frac: scenario.contact.peak_hysteresis_fraction,
             },
             settings: StepSettings {
-                skin_m: 0.1 * r_max,
+                skin_m: 0.3 * r_max,
             },
             chunks: vec![Chunk::default()],
             bounds: vec![0, n],
@@ -865,7 +868,7 @@ impl World {
             }
         };
         if moved || self.need_rebuild {
-            self.rebuild_neighbours();
+            self.rebuild_neighbours(None);
         }
         let res = self.contact_pass();
         // Second half kick.
@@ -919,14 +922,15 @@ impl World {
         Ok(())
     }
 
-    /// Rebuild the neighbour list and carry the open pair contacts over to the new list.
+    /// Rebuild the neighbour list (its rows on `pool` if given) and carry the open pair
+    /// contacts over to the new list.
     #[allow(clippy::needless_range_loop)] // indices address parallel arrays while self mutates
-    fn rebuild_neighbours(&mut self) {
+    fn rebuild_neighbours(&mut self, pool: Option<&rayon::ThreadPool>) {
         std::mem::swap(&mut self.prev_start, &mut self.nlist.start);
         std::mem::swap(&mut self.prev_list, &mut self.nlist.list);
         std::mem::swap(&mut self.prev_slot, &mut self.pair_slot);
         self.nlist
-            .build(&self.pos, &self.radius, self.settings.skin_m);
+            .build_on(&self.pos, &self.radius, self.settings.skin_m, pool);
         self.pair_slot.clear();
         self.pair_slot.resize(self.nlist.list.len(), NONE);
         let n = self.len();
@@ -1875,7 +1879,7 @@ impl World {
         let t = pool.current_num_threads();
         self.repartition(t);
         if self.region(kd, true, pool) {
-            self.rebuild_neighbours();
+            self.rebuild_neighbours(Some(pool));
             self.rebalance();
             self.region(kd, false, pool);
         }
