@@ -54,13 +54,12 @@ pub const RENORMALISE_EVERY: u64 = 16;
 /// Empty slot marker.
 const NONE: u32 = u32::MAX;
 
-/// Default of [`World::parallel_min_apples`]: boxes with fewer apples run every loop on the
-/// calling thread **(ours, from the step bench on the idle 2-core development machine,
-/// 2026-12-13: with 2 threads 250, 1000 and 2000 apples, and the 2000-apple bulk bin, all
-/// stepped slower than on one thread — the per-step rayon hand-offs cost more than the
-/// parallel loops save — so the parallel pass is only used from well above the largest
-/// measured box, or when asked for explicitly)**.
-pub const DEFAULT_PARALLEL_MIN_APPLES: usize = 10_000;
+/// Default of [`World::parallel_min_apples`]: boxes with fewer apples step on the calling
+/// thread **(ours, from the step bench on the idle 2-core development machine, 2026-12-14,
+/// parallel step with one broadcast per step: with 2 threads 250 apples stepped 1.7× slower
+/// than on one, 1000 apples about as fast (0.270 vs 0.292 s), 2000 apples 1.4× and the
+/// 2000-apple bulk bin 1.6× faster; BENCHMARKS.md (d) Session 3)**.
+pub const DEFAULT_PARALLEL_MIN_APPLES: usize = 1_500;
 
 /// Chunk-balance weight of one apple (integration, detection, force sum) and of one open
 /// contact (contact law) **(ours, from the per-phase times of the parallel bulk bin: a contact
@@ -335,8 +334,8 @@ pub struct World {
     pub rebuilds: u64,
     /// Kinetic energy (translation + rotation) at the current time level (J).
     pub kinetic_energy_j: f64,
-    /// Apple count from which the contact laws run in parallel on the current rayon pool
-    /// (when it has more than one thread); results are bit-identical either way
+    /// Apple count from which a step runs in parallel on the world's pool (when
+    /// [`World::threads`] is more than one); results are bit-identical either way
     /// (default [`DEFAULT_PARALLEL_MIN_APPLES`], ours).
     pub parallel_min_apples: usize,
     /// Thread count asked for by [`World::set_threads`] (`None`: that of the current pool).
@@ -740,8 +739,9 @@ impl World {
         out
     }
 
-    /// Run the parallel pass on a pool of its own with `threads` threads (`None`: on the
-    /// current rayon pool, by default one thread per core). Results do not depend on it.
+    /// Run the parallel step on a pool of its own with `threads` threads (`None`: as many as
+    /// the current rayon pool has, by default one per core; that pool is built on the first
+    /// parallel step). Results do not depend on it.
     pub fn set_threads(
         &mut self,
         threads: Option<usize>,
@@ -756,10 +756,10 @@ impl World {
         Ok(())
     }
 
-    /// The pool set by [`World::set_threads`], if any. Stepping from inside it
-    /// (`pool.install(|| loop { world.step() })`) makes the calling thread one of its workers,
-    /// so that each parallel loop of a step starts without waking the pool and ends without
-    /// waking the caller.
+    /// The world's pool (set by [`World::set_threads`] or built on the first parallel step),
+    /// if any. Stepping from outside it is the faster way (each step is one broadcast to its
+    /// threads; from inside, the caller is one of them: 0.71 vs 0.61–0.67 s for 4000 bulk-bin
+    /// steps, 2026-12-14). Do not use it to step another world at the same time.
     pub fn thread_pool(&self) -> Option<std::sync::Arc<rayon::ThreadPool>> {
         self.pool.0.clone()
     }
