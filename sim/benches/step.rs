@@ -100,9 +100,10 @@ fn time_steps(w: &mut World, n: u32, threads: usize, timed: u64) -> f64 {
     let r0 = w.rebuilds;
     let t = Instant::now();
     let c0 = cpu_s(true);
-    // Stepped from this thread, outside the world's pool, as `run` does (2026-12-14, parallel
-    // step with one broadcast per step: 0.61–0.67 s wall for the bulk bin's 4000 steps against
-    // 0.71–0.72 s when stepped from inside the pool).
+    // Stepped from this thread, outside the world's pool, as `run` does: this thread works on
+    // the first chunk of apples (2026-12-14: with the pool broadcasting to all step threads,
+    // stepping from outside took 0.61–0.67 s wall for the bulk bin's 4000 steps against
+    // 0.71–0.72 s from inside the pool).
     for _ in 0..timed {
         w.step().expect("stable");
         w.events.clear();

@@ -138,8 +138,9 @@ fn same_bytes_for_one_two_and_three_threads_and_the_serial_pass() {
 }
 
 /// The same world stepped serially all along and with the thread count switched every 1000
-/// steps (2, 3, 1, 2, 3, 1 threads; the parallel step forced on), while the apples fall, settle
-/// and are shaken: at every switch the open contacts move between the per-thread stores. The
+/// steps (2, 3, 1, 2, 3 (stepped inside the world's pool), 1 threads; the parallel step forced
+/// on), while the apples fall, settle and are shaken: at every switch the open contacts move
+/// between the per-thread stores. The
 /// messages, the apples' state and the open contacts must stay bit-identical.
 #[test]
 fn switching_the_thread_count_mid_run_changes_nothing() {
@@ -159,9 +160,23 @@ fn switching_the_thread_count_mid_run_changes_nothing() {
             serial.drive.start_s = serial.time_s;
             switched.drive.start_s = switched.time_s;
         }
-        for _ in 0..1000 {
-            serial.step().unwrap();
-            switched.step().unwrap();
+        if phase == 4 {
+            // Stepped from inside the world's own pool (the step is then a broadcast to its
+            // threads instead of running chunk 0 on the caller).
+            let pool = switched.thread_pool().expect("pool of 3 threads");
+            pool.install(|| {
+                for _ in 0..1000 {
+                    switched.step().unwrap();
+                }
+            });
+            for _ in 0..1000 {
+                serial.step().unwrap();
+            }
+        } else {
+            for _ in 0..1000 {
+                serial.step().unwrap();
+                switched.step().unwrap();
+            }
         }
         ev_serial.append(&mut serial.events);
         ev_switched.append(&mut switched.events);

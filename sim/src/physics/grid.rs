@@ -28,14 +28,15 @@ impl NeighbourList {
         self.build_on(pos, radius, skin_m, None);
     }
 
-    /// [`NeighbourList::build`], with the rows of the apples split over the threads of `pool`
-    /// if given (same list).
+    /// [`NeighbourList::build`], with the rows of the apples split into `parts` contiguous
+    /// ranges, the first built on the calling thread and the others on `pool`, if given (same
+    /// list).
     pub fn build_on(
         &mut self,
         pos: &[V3],
         radius: &[f64],
         skin_m: f64,
-        pool: Option<&rayon::ThreadPool>,
+        pool: Option<(&rayon::ThreadPool, usize)>,
     ) {
         let n = pos.len();
         self.start.clear();
@@ -107,25 +108,26 @@ impl NeighbourList {
             sorted: &self.sorted,
         };
         match pool {
-            Some(p) if p.current_num_threads() > 1 && n >= 2 * p.current_num_threads() => {
-                // Rows of contiguous apple ranges on the pool's threads, then concatenated in
-                // apple order: the same list as the serial loop.
-                let t = p.current_num_threads();
-                let parts: Vec<(Vec<u32>, Vec<u32>)> = p.install(|| {
-                    use rayon::prelude::*;
-                    (0..t)
-                        .into_par_iter()
-                        .map(|c| {
-                            let (mut row, mut list, mut ends) =
-                                (Vec::new(), Vec::new(), Vec::new());
-                            for i in n * c / t..n * (c + 1) / t {
-                                g.row(i, pos, radius, skin_m, &mut row);
-                                list.extend_from_slice(&row);
-                                ends.push(list.len() as u32);
-                            }
-                            (list, ends)
-                        })
-                        .collect()
+            Some((p, t)) if t > 1 && n >= 2 * t => {
+                // Rows of contiguous apple ranges, then concatenated in apple order: the same
+                // list as the serial loop.
+                let build = |c: usize| {
+                    let (mut row, mut list, mut ends) = (Vec::new(), Vec::new(), Vec::new());
+                    for i in n * c / t..n * (c + 1) / t {
+                        g.row(i, pos, radius, skin_m, &mut row);
+                        list.extend_from_slice(&row);
+                        ends.push(list.len() as u32);
+                    }
+                    (list, ends)
+                };
+                let mut parts: Vec<(Vec<u32>, Vec<u32>)> = vec![(Vec::new(), Vec::new()); t];
+                p.in_place_scope(|s| {
+                    let (first, rest) = parts.split_at_mut(1);
+                    for (k, slot) in rest.iter_mut().enumerate() {
+                        let build = &build;
+                        s.spawn(move |_| *slot = build(k + 1));
+                    }
+                    first[0] = build(0);
                 });
                 for (list, ends) in &parts {
                     let base = self.list.len() as u32;
@@ -248,11 +250,11 @@ mod tests {
         assert!(serial.list.len() > 1000, "{} pairs", serial.list.len());
         for threads in [2, 3] {
             let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
+                .num_threads(threads - 1)
                 .build()
                 .unwrap();
             let mut par = NeighbourList::default();
-            par.build_on(&pos, &radius, skin, Some(&pool));
+            par.build_on(&pos, &radius, skin, Some((&pool, threads)));
             assert_eq!(par.start, serial.start, "{threads} threads");
             assert_eq!(par.list, serial.list, "{threads} threads");
         }

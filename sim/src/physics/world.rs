@@ -21,11 +21,11 @@
 //! then its neighbours j > i in ascending order, so all events come out in a deterministic order.
 //!
 //! Threads: with at least [`World::parallel_min_apples`] apples and more than one thread, a step
-//! runs on the world's own rayon pool as one broadcast (two on a step that rebuilds the
-//! neighbour list), each thread working on a contiguous chunk of apples with a spin barrier
+//! runs on the calling thread and the world's own rayon pool (one scope per step, two on a step
+//! that rebuilds the neighbour list), each thread working on a contiguous chunk of apples with a spin barrier
 //! between the phases: (1) half kick and drift of its apples; barrier (if any apple moved more
-//! than half the skin, the broadcast ends, the list is rebuilt serially and a second broadcast
-//! does the rest); (2) detection of its apples' contacts in walk order, with their Begin/End
+//! than half the skin, the scope ends, the list is rebuilt (its rows in parallel) and a second
+//! scope does the rest); (2) detection of its apples' contacts in walk order, with their Begin/End
 //! messages into a chunk buffer, and their contact laws (each contact's state lives in the slab
 //! of its first apple's chunk, so a thread touches only its own); barrier; (3) the force and
 //! torque sums of its apples in exactly the serial walk order (for apple x: the pairs (i, x),
@@ -56,7 +56,7 @@ const NONE: u32 = u32::MAX;
 
 /// Default of [`World::parallel_min_apples`]: boxes with fewer apples step on the calling
 /// thread **(ours, from the step bench on the idle 2-core development machine, 2026-12-14,
-/// parallel step with one broadcast per step: with 2 threads 250 apples stepped 1.7× slower
+/// parallel step with one hand-off per step: with 2 threads 250 apples stepped 1.7× slower
 /// than on one, 1000 apples about as fast (0.270 vs 0.292 s), 2000 apples 1.4× and the
 /// 2000-apple bulk bin 1.6× faster; BENCHMARKS.md (d) Session 3)**.
 pub const DEFAULT_PARALLEL_MIN_APPLES: usize = 1_500;
@@ -749,7 +749,9 @@ impl World {
         self.pool_threads = threads;
         self.pool = PoolCell(match threads {
             Some(n) => Some(std::sync::Arc::new(
-                rayon::ThreadPoolBuilder::new().num_threads(n).build()?,
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n.saturating_sub(1).max(1))
+                    .build()?,
             )),
             None => None,
         });
@@ -757,29 +759,26 @@ impl World {
     }
 
     /// The world's pool (set by [`World::set_threads`] or built on the first parallel step),
-    /// if any. Stepping from outside it is the faster way (each step is one broadcast to its
-    /// threads; from inside, the caller is one of them: 0.71 vs 0.61–0.67 s for 4000 bulk-bin
-    /// steps, 2026-12-14). Do not use it to step another world at the same time.
+    /// if any: [`World::threads`] − 1 threads, the thread that calls [`World::step`] being the
+    /// other one. Stepping from inside it also works (the step is then split over the pool's
+    /// threads only). Do not use it to step another world at the same time.
     pub fn thread_pool(&self) -> Option<std::sync::Arc<rayon::ThreadPool>> {
         self.pool.0.clone()
     }
 
-    /// Threads the parallel pass would use.
+    /// Threads the parallel step uses (the caller and the pool's threads).
     pub fn threads(&self) -> usize {
-        match (self.pool_threads, &self.pool.0) {
-            (Some(n), _) => n,
-            (None, Some(p)) => p.current_num_threads(),
-            (None, None) => rayon::current_num_threads(),
-        }
+        self.pool_threads.unwrap_or_else(rayon::current_num_threads)
     }
 
-    /// The world's pool, built with [`World::threads`] threads if there is none yet (a clone
-    /// of a world has none). `None` if it cannot be built (the step then runs serially).
+    /// The world's pool, built with [`World::threads`] − 1 threads if there is none yet (a
+    /// clone of a world has none). `None` if it cannot be built (the step then runs serially).
     fn ensure_pool(&mut self) -> Option<std::sync::Arc<rayon::ThreadPool>> {
         if self.pool.0.is_none() {
             let t = self.threads();
+            self.pool_threads = Some(t);
             self.pool.0 = rayon::ThreadPoolBuilder::new()
-                .num_threads(t)
+                .num_threads(t.saturating_sub(1).max(1))
                 .build()
                 .ok()
                 .map(std::sync::Arc::new);
@@ -831,7 +830,13 @@ impl World {
         };
         if n >= self.parallel_min_apples && self.threads() > 1 {
             if let Some(pool) = self.ensure_pool() {
-                return self.step_parallel(&kd, &pool);
+                // The calling thread works on chunk 0 next to the pool's threads; if it is one
+                // of them (stepping inside the pool), the step is a broadcast to them.
+                let inside = pool.current_thread_index().is_some();
+                let t = pool.current_num_threads() + usize::from(!inside);
+                if t > 1 {
+                    return self.step_parallel(&kd, &pool, t, inside);
+                }
             }
         }
         if self.chunks.len() != 1 {
@@ -925,7 +930,7 @@ impl World {
     /// Rebuild the neighbour list (its rows on `pool` if given) and carry the open pair
     /// contacts over to the new list.
     #[allow(clippy::needless_range_loop)] // indices address parallel arrays while self mutates
-    fn rebuild_neighbours(&mut self, pool: Option<&rayon::ThreadPool>) {
+    fn rebuild_neighbours(&mut self, pool: Option<(&rayon::ThreadPool, usize)>) {
         std::mem::swap(&mut self.prev_start, &mut self.nlist.start);
         std::mem::swap(&mut self.prev_list, &mut self.nlist.list);
         std::mem::swap(&mut self.prev_slot, &mut self.pair_slot);
@@ -1868,20 +1873,21 @@ impl World {
         }
     }
 
-    /// One step on the world's pool (see the module documentation): one rayon broadcast per
+    /// One step on `t` threads (see the module documentation): one rayon scope per
     /// step (two when the neighbour list is rebuilt), each thread working on its chunk of
     /// apples with a spin barrier between the phases.
     fn step_parallel(
         &mut self,
         kd: &KickDrift,
         pool: &rayon::ThreadPool,
+        t: usize,
+        inside: bool,
     ) -> Result<(), Instability> {
-        let t = pool.current_num_threads();
         self.repartition(t);
-        if self.region(kd, true, pool) {
-            self.rebuild_neighbours(Some(pool));
+        if self.region(kd, true, pool, inside) {
+            self.rebuild_neighbours(Some((pool, t)));
             self.rebalance();
-            self.region(kd, false, pool);
+            self.region(kd, false, pool, inside);
         }
         // Messages in walk order: chunk after chunk; contact ids are given here, in that order.
         let mut events = std::mem::take(&mut self.events);
@@ -1932,11 +1938,12 @@ impl World {
         self.finish_step(ke, pos_sum, res)
     }
 
-    /// One broadcast on `pool`: with `k1`, the first half kick and drift of each chunk, then
+    /// One parallel region: chunk 0 on this thread and the others on `pool` (or, `inside` the
+    /// pool, all on the pool's threads): with `k1`, the first half kick and drift of each chunk, then
     /// (unless the neighbour list must be rebuilt: returns `true` right after the kick)
     /// detection and contact laws of each chunk, a barrier, and each apple's force sum and
     /// second half kick.
-    fn region(&mut self, kd: &KickDrift, k1: bool, pool: &rayon::ThreadPool) -> bool {
+    fn region(&mut self, kd: &KickDrift, k1: bool, pool: &rayon::ThreadPool, inside: bool) -> bool {
         use std::sync::{Mutex, RwLock};
         let n = self.pos.len();
         let t = self.chunks.len();
@@ -2119,8 +2126,17 @@ impl World {
             accumulate_chunk(&sh, kd.hdt, tid, &earlier, &pos_p, me);
             false
         };
-        let stopped = pool.broadcast(|ctx| work(ctx.index()));
-        stopped[0]
+        if inside {
+            pool.broadcast(|ctx| work(ctx.index()))[0]
+        } else {
+            // Chunk 0 on this thread, the others on the pool's threads.
+            pool.in_place_scope(|s| {
+                s.spawn_broadcast(|_, ctx| {
+                    work(1 + ctx.index());
+                });
+                work(0)
+            })
+        }
     }
 }
 
