@@ -121,13 +121,29 @@ impl NeighbourList {
                     (list, ends)
                 };
                 let mut parts: Vec<(Vec<u32>, Vec<u32>)> = vec![(Vec::new(), Vec::new()); t];
+                let done = std::sync::atomic::AtomicUsize::new(0);
                 p.in_place_scope(|s| {
                     let (first, rest) = parts.split_at_mut(1);
                     for (k, slot) in rest.iter_mut().enumerate() {
-                        let build = &build;
-                        s.spawn(move |_| *slot = build(k + 1));
+                        let (build, done) = (&build, &done);
+                        s.spawn(move |_| {
+                            // Counted even if the build panics (the scope then re-raises it).
+                            let _done = Done(done);
+                            *slot = build(k + 1);
+                        });
                     }
                     first[0] = build(0);
+                    // Wait for the others here (briefly spinning, then yielding) rather than
+                    // asleep at the end of the scope: a wake-up costs more than the wait.
+                    let mut spins = 0u32;
+                    while done.load(std::sync::atomic::Ordering::Acquire) < t - 1 {
+                        if spins < 1 << 10 {
+                            spins += 1;
+                            std::hint::spin_loop();
+                        } else {
+                            std::thread::yield_now();
+                        }
+                    }
                 });
                 for (list, ends) in &parts {
                     let base = self.list.len() as u32;
@@ -169,6 +185,15 @@ pub fn brute_force_pairs(pos: &[V3], radius: &[f64], skin_m: f64) -> Vec<(u32, u
         }
     }
     out
+}
+
+/// Counts a finished part of a parallel build when dropped.
+struct Done<'a>(&'a std::sync::atomic::AtomicUsize);
+
+impl Drop for Done<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_add(1, std::sync::atomic::Ordering::Release);
+    }
 }
 
 /// The binned apples of one build.

@@ -2124,6 +2124,9 @@ impl World {
                 .collect();
             let earlier: Vec<&[Cross]> = cross_g.iter().map(|g| g.as_slice()).collect();
             accumulate_chunk(&sh, kd.hdt, tid, &earlier, &pos_p, me);
+            // All leave together, so that the caller does not go to sleep waiting for the
+            // pool's jobs at the end of the scope (a wake-up costs more than this wait).
+            barrier.wait();
             false
         };
         if inside {
