@@ -56,10 +56,10 @@ const NONE: u32 = u32::MAX;
 
 /// Default of [`World::parallel_min_apples`]: boxes with fewer apples step on the calling
 /// thread **(ours, from the step bench on the idle 2-core development machine, 2026-12-14,
-/// parallel step with one hand-off per step: with 2 threads 250 apples stepped 1.7× slower
-/// than on one, 1000 apples about as fast (0.270 vs 0.292 s), 2000 apples 1.4× and the
-/// 2000-apple bulk bin 1.6× faster; BENCHMARKS.md (d) Session 3)**.
-pub const DEFAULT_PARALLEL_MIN_APPLES: usize = 1_500;
+/// parallel step of commit ed789c6, 2 threads against 1: 250 apples 0.367 vs 0.260 s (slower),
+/// 1000 apples 0.254–0.259 vs 0.284 s, 2000 apples 0.234–0.237 vs 0.328 s, the 2000-apple bulk
+/// bin 0.491–0.495 vs 0.780–0.788 s; BENCHMARKS.md (d) Session 3)**.
+pub const DEFAULT_PARALLEL_MIN_APPLES: usize = 1_000;
 
 /// Chunk-balance weight of one apple (integration, detection, force sum) and of one open
 /// contact (contact law) **(ours, from the per-phase times of the parallel bulk bin: a contact
