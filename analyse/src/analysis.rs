@@ -289,6 +289,90 @@ struct OpenContact {
     sides: [Option<PeakSide>; 2],
 }
 
+/// Impacts handed to the models at a time (ours; a speed choice only). The models run on a
+/// thread of their own, one batch behind the decoding (a pipeline: reading and decompressing,
+/// decoding, the models); each model sees every impact in the log's order, so the results are
+/// those of a single pass.
+pub const MODEL_BATCH_IMPACTS: usize = 4096;
+
+/// Batches in flight between the decoding and the model thread (ours).
+const MODEL_BATCHES_IN_FLIGHT: usize = 2;
+
+/// What the decoding sends to the model thread.
+enum Job {
+    /// The apple radii from RunInfo, in RunInfo order: (re)start the accumulators.
+    Start(Vec<f64>),
+    /// Impacts in log order.
+    Batch(Vec<Work>),
+}
+
+/// The model thread: applies every batch to every model, returns the accumulators per model
+/// and apple; emptied batch buffers go back through `spare` for reuse.
+fn model_worker(
+    opts: &Options,
+    jobs: std::sync::mpsc::Receiver<Job>,
+    spare: std::sync::mpsc::SyncSender<Vec<Work>>,
+) -> Vec<Vec<AppleAcc>> {
+    let mut accs: Vec<Vec<AppleAcc>> = Vec::new();
+    let mut radii = Vec::new();
+    for job in jobs {
+        match job {
+            Job::Start(r) => {
+                accs = vec![vec![AppleAcc::default(); r.len()]; opts.models.len()];
+                radii = r;
+            }
+            Job::Batch(mut work) => {
+                for (model, accs) in opts.models.iter().zip(accs.iter_mut()) {
+                    apply_model(model, accs, &radii, opts, &work);
+                }
+                work.clear();
+                // The decoding may have enough buffers already.
+                let _ = spare.try_send(work);
+            }
+        }
+    }
+    accs
+}
+
+/// One impact waiting for the models of its basis.
+#[derive(Debug, Clone, Copy)]
+struct Work {
+    basis: Basis,
+    imp: ImpactInput,
+    time_s: f64,
+    force_n: f64,
+    sides: [Option<PeakSide>; 2],
+}
+
+/// Feed `work` to one model, in order.
+fn apply_model(model: &Model, accs: &mut [AppleAcc], radii: &[f64], opts: &Options, work: &[Work]) {
+    let basis = model.basis();
+    for w in work.iter().filter(|w| w.basis == basis) {
+        for side in w.sides.iter().flatten() {
+            let mut input = w.imp;
+            input.apple_radius_m = radii[side.apple];
+            let Some(bruise) = model.evaluate(&input) else {
+                continue;
+            };
+            let acc = &mut accs[side.apple];
+            acc.impacts += 1;
+            let rank = bruise.depth_mm.or(bruise.volume_mm3).unwrap_or(0.0);
+            if acc.worst.is_none_or(|(r, ..)| rank > r) {
+                acc.worst = Some((rank, w.time_s, side.other, w.force_n));
+                acc.worst_depth_mm = bruise.depth_mm;
+            }
+            acc.sites.add_impact(
+                input.apple_radius_m,
+                side.point,
+                &bruise,
+                w.time_s,
+                opts.site_radius_m,
+                opts.site_rule,
+            );
+        }
+    }
+}
+
 struct Engine<'a> {
     name: &'a str,
     opts: &'a Options,
@@ -300,10 +384,15 @@ struct Engine<'a> {
     shaking_start_s: Option<f64>,
     summary: Option<v1::RunSummary>,
     open: BTreeMap<u64, OpenContact>,
-    accs: Vec<Vec<AppleAcc>>,
     peaks: u64,
     ends: u64,
     need_contacts: bool,
+    /// Impacts not yet given to the models (at most [`MODEL_BATCH_IMPACTS`]).
+    pending: Vec<Work>,
+    /// To the model thread (`None` once the decoding is over: that ends the thread).
+    jobs: Option<std::sync::mpsc::SyncSender<Job>>,
+    /// Emptied batch buffers from the model thread.
+    spare: std::sync::mpsc::Receiver<Vec<Work>>,
 }
 
 fn finite(name: &str, t: f64, field: &str, v: f64) -> Result<f64, AnalyseError> {
@@ -397,32 +486,32 @@ impl Engine<'_> {
         force_n: f64,
         sides: &[Option<PeakSide>; 2],
     ) {
-        for (mi, model) in self.opts.models.iter().enumerate() {
-            if model.basis() != basis {
-                continue;
-            }
-            for side in sides.iter().flatten() {
-                let mut input = imp;
-                input.apple_radius_m = self.radii[side.apple];
-                let Some(bruise) = model.evaluate(&input) else {
-                    continue;
-                };
-                let acc = &mut self.accs[mi][side.apple];
-                acc.impacts += 1;
-                let rank = bruise.depth_mm.or(bruise.volume_mm3).unwrap_or(0.0);
-                if acc.worst.is_none_or(|(r, ..)| rank > r) {
-                    acc.worst = Some((rank, time_s, side.other, force_n));
-                    acc.worst_depth_mm = bruise.depth_mm;
-                }
-                acc.sites.add_impact(
-                    input.apple_radius_m,
-                    side.point,
-                    &bruise,
-                    time_s,
-                    self.opts.site_radius_m,
-                    self.opts.site_rule,
-                );
-            }
+        self.pending.push(Work {
+            basis,
+            imp,
+            time_s,
+            force_n,
+            sides: *sides,
+        });
+        if self.pending.len() >= MODEL_BATCH_IMPACTS {
+            self.run_models();
+        }
+    }
+
+    /// Hand the pending impacts to the model thread.
+    fn run_models(&mut self) {
+        if self.pending.is_empty() {
+            return;
+        }
+        let next = self
+            .spare
+            .try_recv()
+            .unwrap_or_else(|_| Vec::with_capacity(MODEL_BATCH_IMPACTS));
+        let batch = std::mem::replace(&mut self.pending, next);
+        // The model thread ends only when this sender is dropped, or by a panic, which
+        // `analyse_reader` re-raises when it joins the thread.
+        if let Some(jobs) = &self.jobs {
+            let _ = jobs.send(Job::Batch(batch));
         }
     }
 
@@ -453,8 +542,10 @@ impl Engine<'_> {
                 if info.shaking_start_s >= 0.0 {
                     self.shaking_start_s = Some(info.shaking_start_s);
                 }
-                self.accs =
-                    vec![vec![AppleAcc::default(); info.apples.len()]; self.opts.models.len()];
+                self.run_models();
+                if let Some(jobs) = &self.jobs {
+                    let _ = jobs.send(Job::Start(self.radii.clone()));
+                }
                 self.info = Some(info);
             }
             LogEvent::ShakingStarted(s) => {
@@ -532,7 +623,8 @@ impl Engine<'_> {
         Ok(())
     }
 
-    fn finish(self, input: &str, outcome: ReadOutcome) -> LogAnalysis {
+    /// The results, from the accumulators the model thread returned.
+    fn finish(self, input: &str, outcome: ReadOutcome, accs: Vec<Vec<AppleAcc>>) -> LogAnalysis {
         let info = self.info.unwrap_or_default();
         let complete =
             outcome.reached_end && outcome.stop_error.is_none() && self.summary.is_some();
@@ -580,7 +672,7 @@ impl Engine<'_> {
             .opts
             .models
             .iter()
-            .zip(self.accs)
+            .zip(accs)
             .map(|(model, accs)| {
                 let depth = model.defines_depth();
                 let apples: Vec<AppleResult> = info
@@ -697,6 +789,8 @@ pub fn analyse_reader<R: Read>(
 ) -> Result<LogAnalysis, AnalyseError> {
     opts.validate()?;
     let need_contacts = opts.models.iter().any(|m| m.basis() == Basis::Contact);
+    let (jobs, job_rx) = std::sync::mpsc::sync_channel(MODEL_BATCHES_IN_FLIGHT);
+    let (spare_tx, spare) = std::sync::mpsc::sync_channel(MODEL_BATCHES_IN_FLIGHT + 1);
     let mut engine = Engine {
         name: input,
         opts,
@@ -707,15 +801,27 @@ pub fn analyse_reader<R: Read>(
         shaking_start_s: None,
         summary: None,
         open: BTreeMap::new(),
-        accs: Vec::new(),
         peaks: 0,
         ends: 0,
         need_contacts,
+        pending: Vec::with_capacity(MODEL_BATCH_IMPACTS),
+        jobs: Some(jobs),
+        spare,
     };
     let mut read = opts.read.clone();
     read.decode_ends = need_contacts;
-    let outcome = read_log(src, input, &read, |ev| engine.on_event(ev))?;
-    Ok(engine.finish(input, outcome))
+    std::thread::scope(|scope| {
+        let models = scope.spawn(|| model_worker(opts, job_rx, spare_tx));
+        let result = read_log(src, input, &read, |ev| engine.on_event(ev));
+        // Hand over the last impacts and end the model thread, on success and on error alike.
+        engine.run_models();
+        engine.jobs = None;
+        let accs = models
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        let outcome = result?;
+        Ok(engine.finish(input, outcome, accs))
+    })
 }
 
 /// Analyse a log file, or stdin when `path` is `-`.
