@@ -117,7 +117,7 @@ struct BatchArgs {
     /// Print the expanded list of runs with their indices and exit.
     #[arg(long)]
     list: bool,
-    /// Threads of each run's parallel pass (used from 10,000 apples on, see `run
+    /// Threads of each run's parallel step (used from 1,000 apples on, see `run
     /// --parallel-min-apples`; the results are the same for any number). Default 1: the runs
     /// in parallel use the cores.
     #[arg(long, value_name = "N", default_value_t = 1,
@@ -185,13 +185,13 @@ struct RunArgs {
     no_log: bool,
     #[command(flatten)]
     writer: WriterArgs,
-    /// Threads of the parallel pass (default: one per core), used from
-    /// `--parallel-min-apples` apples on. The results are the same for any number.
+    /// Threads of the parallel step, the calling thread included (default: one per core), used
+    /// from `--parallel-min-apples` apples on. The results are the same for any number.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     threads: Option<u64>,
-    /// Apple count from which the step loops run in parallel (default 10000: on the 2-core
-    /// development machine two threads were slower than one at every measured size, see
-    /// BENCHMARKS.md). 0 = always. The results are the same either way.
+    /// Apple count from which the step runs in parallel (default 1000: on the 2-core
+    /// development machine two threads were faster than one from about 1,000 apples on and
+    /// slower below, see BENCHMARKS.md (d)). 0 = always. The results are the same either way.
     #[arg(long, value_name = "N")]
     parallel_min_apples: Option<u64>,
     /// Print nothing but errors.
