@@ -1543,6 +1543,21 @@ impl Chunk {
         self.store(c)
     }
 
+    /// End the contact in slot `sl` (its last peak and its End into `events`, in walk order)
+    /// and free the slot.
+    #[inline(always)]
+    fn close(&mut self, sl: u32, hyst: Hysteresis, time_s: f64) {
+        end_messages(
+            &self.slab[sl as usize],
+            hyst,
+            time_s,
+            false,
+            &mut self.events,
+        );
+        self.free.push(sl);
+        self.closed += 1;
+    }
+
     /// Put `c` into a free slot (or a new one) and return the slot.
     fn store(&mut self, c: Contact) -> u32 {
         match self.free.pop() {
@@ -2178,15 +2193,7 @@ fn detect_chunk(
             let mut sl = wall_slot[si];
             if delta <= 0.0 {
                 if sl != NONE {
-                    end_messages(
-                        &ch.slab[sl as usize],
-                        sh.hyst,
-                        sh.time_s,
-                        false,
-                        &mut ch.events,
-                    );
-                    ch.free.push(sl);
-                    ch.closed += 1;
+                    ch.close(sl, sh.hyst, sh.time_s);
                     wall_slot[si] = NONE;
                 }
                 continue;
@@ -2236,15 +2243,7 @@ fn detect_chunk(
             let mut sl = pair_slot[idx - pb];
             if d2 >= sum * sum {
                 if sl != NONE {
-                    end_messages(
-                        &ch.slab[sl as usize],
-                        sh.hyst,
-                        sh.time_s,
-                        false,
-                        &mut ch.events,
-                    );
-                    ch.free.push(sl);
-                    ch.closed += 1;
+                    ch.close(sl, sh.hyst, sh.time_s);
                     pair_slot[idx - pb] = NONE;
                 }
                 continue;
