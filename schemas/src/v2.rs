@@ -235,6 +235,8 @@ struct Header<'a> {
 /// Access to a batch's [`Header`] columns.
 trait BatchHeader {
     fn header(&mut self) -> Header<'_>;
+    /// Step and contact id of each of the batch's `event_count` events, checked.
+    fn steps_ids(&self, message: &'static str) -> Result<Vec<(u64, u64)>, ExpandError>;
 }
 
 macro_rules! batch_header {
@@ -248,6 +250,16 @@ macro_rules! batch_header {
                     step_delta: &mut self.step_delta,
                     contact_id_delta: &mut self.contact_id_delta,
                 }
+            }
+            fn steps_ids(&self, message: &'static str) -> Result<Vec<(u64, u64)>, ExpandError> {
+                decode_steps_ids(
+                    message,
+                    self.first_step,
+                    self.first_contact_id,
+                    &self.step_delta,
+                    &self.contact_id_delta,
+                    self.event_count as usize,
+                )
             }
         }
     )*};
@@ -553,7 +565,7 @@ fn check_len(
 }
 
 /// Steps and contact ids of a batch's events.
-fn steps_ids(
+fn decode_steps_ids(
     message: &'static str,
     first_step: u64,
     first_id: u64,
@@ -660,14 +672,7 @@ impl Expander {
     pub fn begins(&mut self, b: &ContactBeginBatch) -> Result<Vec<v1::ContactBegin>, ExpandError> {
         const M: &str = "ContactBeginBatch";
         let n = b.event_count as usize;
-        let si = steps_ids(
-            M,
-            b.first_step,
-            b.first_contact_id,
-            &b.step_delta,
-            &b.contact_id_delta,
-            n,
-        )?;
+        let si = b.steps_ids(M)?;
         check_len(M, "apple_id", b.apple_id.len(), n)?;
         check_len(M, "other_body", b.other_body.len(), n)?;
         check_len(M, "impact_speed_m_per_s", b.impact_speed_m_per_s.len(), n)?;
@@ -722,14 +727,7 @@ impl Expander {
     pub fn peaks(&mut self, b: &ContactPeakBatch) -> Result<Vec<v1::ContactPeak>, ExpandError> {
         const M: &str = "ContactPeakBatch";
         let n = b.event_count as usize;
-        let si = steps_ids(
-            M,
-            b.first_step,
-            b.first_contact_id,
-            &b.step_delta,
-            &b.contact_id_delta,
-            n,
-        )?;
+        let si = b.steps_ids(M)?;
         check_len(M, "force_n", b.force_n.len(), n)?;
         check_len(M, "overlap_m", b.overlap_m.len(), n)?;
         check_len(M, "point_body_oct", b.point_body_oct.len(), 2 * n)?;
@@ -786,14 +784,7 @@ impl Expander {
     pub fn ends(&mut self, b: &ContactEndBatch) -> Result<Vec<v1::ContactEnd>, ExpandError> {
         const M: &str = "ContactEndBatch";
         let n = b.event_count as usize;
-        let si = steps_ids(
-            M,
-            b.first_step,
-            b.first_contact_id,
-            &b.step_delta,
-            &b.contact_id_delta,
-            n,
-        )?;
+        let si = b.steps_ids(M)?;
         for (column, len) in [
             ("max_force_n", b.max_force_n.len()),
             ("normal_impulse_n_s", b.normal_impulse_n_s.len()),

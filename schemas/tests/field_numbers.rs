@@ -6,9 +6,9 @@
 //! The table is a transcription of the frozen .proto text (checked line by line against it);
 //! the test decodes the FileDescriptorSet the crate embeds in every log.
 use fruitdem_schemas::v1;
-use prost::Message;
+mod common;
+
 use prost_types::field_descriptor_proto::{Label, Type};
-use prost_types::FileDescriptorSet;
 
 /// (field name, number, type, label, type name for messages and enums, oneof name).
 type F = (
@@ -375,9 +375,7 @@ const MESSAGES: &[(&str, &[F])] = &[
 ];
 
 fn file() -> prost_types::FileDescriptorProto {
-    let fds = FileDescriptorSet::decode(v1::FILE_DESCRIPTOR_SET).expect("embedded set decodes");
-    assert_eq!(fds.file.len(), 1, "one .proto file, no imports");
-    fds.file.into_iter().next().unwrap_or_default()
+    common::only_file(v1::FILE_DESCRIPTOR_SET)
 }
 
 #[test]
@@ -457,15 +455,7 @@ fn message_fields_are_pinned() {
             })
             .collect();
         assert_eq!(got, want, "fields of fruitdem.v1.{name}");
-        // proto3 `optional` (synthetic oneofs) would change presence semantics.
-        assert!(
-            m.field.iter().all(|x| !x.proto3_optional()),
-            "{name}: proto3 optional added"
-        );
-        assert!(
-            m.nested_type.is_empty() && m.enum_type.is_empty(),
-            "{name}: nested types"
-        );
+        common::assert_flat_message(m, name);
     }
 }
 

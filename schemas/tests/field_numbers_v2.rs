@@ -6,6 +6,8 @@
 //! The table is a transcription of the .proto text; the test decodes the FileDescriptorSet
 //! the crate embeds in every v2 log.
 use fruitdem_schemas::v2;
+mod common;
+
 use prost::Message;
 use prost_types::field_descriptor_proto::{Label, Type};
 use prost_types::FileDescriptorSet;
@@ -68,9 +70,7 @@ const MESSAGES: &[(&str, &[F])] = &[
 ];
 
 fn file() -> prost_types::FileDescriptorProto {
-    let fds = FileDescriptorSet::decode(v2::FILE_DESCRIPTOR_SET).expect("embedded set decodes");
-    assert_eq!(fds.file.len(), 1, "one .proto file, no imports");
-    fds.file.into_iter().next().unwrap_or_default()
+    common::only_file(v2::FILE_DESCRIPTOR_SET)
 }
 
 #[test]
@@ -105,14 +105,7 @@ fn v2_message_fields_are_pinned() {
             .collect();
         assert_eq!(got, want, "fields of fruitdem.v2.{name}");
         assert!(m.oneof_decl.is_empty(), "{name}: oneofs");
-        assert!(
-            m.field.iter().all(|x| !x.proto3_optional()),
-            "{name}: proto3 optional added"
-        );
-        assert!(
-            m.nested_type.is_empty() && m.enum_type.is_empty(),
-            "{name}: nested types"
-        );
+        common::assert_flat_message(m, name);
         // proto3 packs repeated scalars by default; an explicit `packed = false` would make
         // every column entry a separate tag.
         assert!(
