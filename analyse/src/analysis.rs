@@ -380,7 +380,6 @@ struct Engine<'a> {
     index: BTreeMap<u32, usize>,
     /// Dense id → index table when ids are small (the usual 0..n), for speed.
     dense: Vec<u32>,
-    radii: Vec<f64>,
     shaking_start_s: Option<f64>,
     summary: Option<v1::RunSummary>,
     open: BTreeMap<u64, OpenContact>,
@@ -518,6 +517,7 @@ impl Engine<'_> {
     fn on_event(&mut self, ev: LogEvent) -> Result<(), AnalyseError> {
         match ev {
             LogEvent::RunInfo(info) => {
+                let mut radii = Vec::with_capacity(info.apples.len());
                 for (i, a) in info.apples.iter().enumerate() {
                     let r = finite(self.name, 0.0, "RunInfo.apples.radius_m", a.radius_m)?;
                     if r <= 0.0 || self.index.insert(a.id, i).is_some() {
@@ -530,7 +530,7 @@ impl Engine<'_> {
                             ),
                         });
                     }
-                    self.radii.push(r);
+                    radii.push(r);
                 }
                 let max_id = info.apples.iter().map(|a| a.id).max().unwrap_or(0) as usize;
                 if max_id < 4 * info.apples.len() + 1024 {
@@ -544,7 +544,7 @@ impl Engine<'_> {
                 }
                 self.run_models();
                 if let Some(jobs) = &self.jobs {
-                    let _ = jobs.send(Job::Start(self.radii.clone()));
+                    let _ = jobs.send(Job::Start(radii));
                 }
                 self.info = Some(info);
             }
@@ -797,7 +797,6 @@ pub fn analyse_reader<R: Read>(
         info: None,
         index: BTreeMap::new(),
         dense: Vec::new(),
-        radii: Vec::new(),
         shaking_start_s: None,
         summary: None,
         open: BTreeMap::new(),
