@@ -169,6 +169,17 @@ fn fail(e: &anyhow::Error) -> ExitCode {
     ExitCode::from(code as u8)
 }
 
+/// Write `text` to standard output. A reader that has gone away (`... | head`) is not an
+/// error: the rest of the output is dropped, as other command-line tools do.
+fn emit(text: &str) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r.context("cannot write to standard output"),
+    }
+}
+
 fn run(args: RunArgs) -> anyhow::Result<u8> {
     if args.inputs.is_empty() {
         eprintln!("error: give at least one log file (or `-` for stdin); see --help");
@@ -180,9 +191,9 @@ fn run(args: RunArgs) -> anyhow::Result<u8> {
         analyses.push(analyse_path(input, &opts)?);
     }
     if args.json {
-        println!("{}", Report::new(&opts, &analyses).to_json());
+        emit(&format!("{}\n", Report::new(&opts, &analyses).to_json()))?;
     } else {
-        print!("{}", text::render(&analyses, args.sites));
+        emit(&text::render(&analyses, args.sites))?;
     }
     if let Some(dir) = &args.csv {
         report::csv::write_dir(dir, &analyses)
@@ -210,16 +221,10 @@ fn main() -> ExitCode {
         None => run(cli.run),
         Some(Command::Model { action }) => match action {
             ModelCommand::List => {
-                for n in builtin::NAMES {
-                    println!("{n}");
-                }
-                Ok(0)
+                emit(&builtin::NAMES.map(|n| format!("{n}\n")).concat()).map(|()| 0)
             }
             ModelCommand::Write { name } => match builtin::toml_text(&name) {
-                Some(t) => {
-                    print!("{t}");
-                    Ok(0)
-                }
+                Some(t) => emit(t).map(|()| 0),
                 None => {
                     eprintln!(
                         "error: no built-in model `{name}`; use one of {}",
@@ -246,9 +251,9 @@ fn main() -> ExitCode {
             let paths = expand_inputs(&a.inputs)?;
             let s = summarise(&paths, &group, &opts)?;
             if a.json {
-                println!("{}", s.to_json());
+                emit(&format!("{}\n", s.to_json()))?;
             } else {
-                print!("{}", s.to_table());
+                emit(&s.to_table())?;
             }
             if let Some(p) = &a.plot {
                 std::fs::write(p, s.to_svg())

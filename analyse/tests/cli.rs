@@ -333,3 +333,33 @@ fn summarise_groups_mean_and_sd() {
     assert_eq!(v3["groups"][1]["logs"], 2);
     assert_eq!(v3["incomplete"].as_array().unwrap().len(), 1);
 }
+
+#[test]
+fn a_reader_that_goes_away_is_not_a_crash() {
+    // `fruitdem-analyse run.mcap | head -1`: the reader closes the pipe before the report is
+    // written. The analyser must exit normally (no panic, code 0).
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(
+        dir.path(),
+        "ok.mcap",
+        &log_with(&[30.0, 45.0, 60.0], "ok", true),
+    );
+    for args in [
+        vec![s(&p), "--json"],
+        vec![s(&p)],
+        vec!["model", "write", "paper"],
+    ] {
+        let mut child = Command::new(BIN)
+            .args(&args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Close the only read end of stdout at once: every write then fails with EPIPE.
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert_eq!(out.status.code(), Some(0), "{args:?}: {err}");
+    }
+}
