@@ -340,6 +340,18 @@ fn cmd_validate(file: &Path) -> Result<u8, Failure> {
     Ok(0)
 }
 
+/// Write `text` to standard output. A reader that has gone away (`... | head`) is not an
+/// error: the rest of the output is dropped, as other command-line tools do.
+fn emit(text: &str) -> Result<(), Failure> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r
+            .context("cannot write to standard output")
+            .map_err(runtime),
+    }
+}
+
 fn unknown_preset(name: &str) -> Failure {
     usage(anyhow!(
         "unknown preset `{name}`; valid presets: {}",
@@ -350,13 +362,14 @@ fn unknown_preset(name: &str) -> Failure {
 fn cmd_preset(command: PresetCommand) -> Result<u8, Failure> {
     match command {
         PresetCommand::List => {
-            for name in scenario::preset_names() {
-                println!(
-                    "{name:<10} {}",
-                    scenario::preset_description(name).unwrap_or("")
-                );
-            }
-            Ok(0)
+            let list: String = scenario::preset_names()
+                .iter()
+                .map(|name| {
+                    let about = scenario::preset_description(name).unwrap_or("");
+                    format!("{name:<10} {about}\n")
+                })
+                .collect();
+            emit(&list).map(|()| 0)
         }
         PresetCommand::Write {
             name,
@@ -367,10 +380,7 @@ fn cmd_preset(command: PresetCommand) -> Result<u8, Failure> {
             let s = scenario::preset(&name).ok_or_else(|| unknown_preset(&name))?;
             let text = scenario::commented_toml(&s);
             match file.or(out) {
-                None => {
-                    print!("{text}");
-                    Ok(0)
-                }
+                None => emit(&text).map(|()| 0),
                 Some(path) => {
                     if path.exists() && !force {
                         return Err(usage(anyhow!(

@@ -428,3 +428,23 @@ fn forced_parallel_pass_gives_the_same_log() {
     assert!(logs[0].len() > 10_000);
     assert!(logs[0] == logs[1], "the parallel pass changed the log");
 }
+
+#[test]
+fn a_reader_that_goes_away_is_not_a_crash() {
+    // `fruitdem-sim preset write signal3 | head -3`: the reader closes the pipe early. The
+    // command must exit normally (no panic, code 0).
+    for args in [&["preset", "write", "signal3"][..], &["preset", "list"]] {
+        let mut child = bin()
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Close the only read end of stdout at once: every write then fails with EPIPE.
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert_eq!(out.status.code(), Some(0), "{args:?}: {err}");
+    }
+}
