@@ -60,7 +60,7 @@ pub struct Hysteresis {
 impl Hysteresis {
     #[inline(always)]
     fn h(&self, f: f64) -> f64 {
-        self.abs_n.max(self.frac * f)
+        super::vec::larger(self.abs_n, self.frac * f)
     }
 }
 

@@ -20,6 +20,28 @@ pub fn is_finite(v: &V3) -> bool {
     v.x.is_finite() && v.y.is_finite() && v.z.is_finite()
 }
 
+/// The larger of `a` and `b`, `a` when `b` is NaN or they are equal: the same as `a.max(b)` for
+/// every `a` that is not NaN. `f64::max` also handles a NaN `a`, which costs five instructions
+/// instead of one in the contact law, where `a` is a running maximum that starts at 0 (ours).
+#[inline(always)]
+pub fn larger(a: f64, b: f64) -> f64 {
+    if b > a {
+        b
+    } else {
+        a
+    }
+}
+
+/// The smaller of `a` and `b`, `a` when `b` is NaN or they are equal; see [`larger`].
+#[inline(always)]
+pub fn smaller(a: f64, b: f64) -> f64 {
+    if b < a {
+        b
+    } else {
+        a
+    }
+}
+
 /// The quaternion `(w, x, y, z)` scaled to unit norm by one reciprocal and four products.
 ///
 /// nalgebra's `Unit::new_normalize`/`renormalize` divide each component by the norm, which
@@ -88,6 +110,27 @@ pub fn inverse_rotate(q: &Quat, v: V3) -> V3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `larger`/`smaller` agree with `f64::max`/`min` whenever the first argument is not NaN,
+    /// including a NaN second argument.
+    #[test]
+    fn larger_and_smaller_are_max_and_min() {
+        let xs = [
+            0.0,
+            -0.0,
+            1.5,
+            -2.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        for a in xs.into_iter().filter(|a| !a.is_nan()) {
+            for b in xs {
+                assert_eq!(larger(a, b), a.max(b), "larger({a}, {b})");
+                assert_eq!(smaller(a, b), a.min(b), "smaller({a}, {b})");
+            }
+        }
+    }
 
     /// Rotation by 90° about z (independent closed form: q = (cos 45°, 0, 0, sin 45°)) takes x
     /// to y and back.

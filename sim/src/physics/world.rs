@@ -43,7 +43,7 @@ use super::law::{self, ContactParams, Side};
 use super::materials::{self, ContactModel, WallModel};
 use super::plastic::PlasticState;
 use super::rolling::{self, EpsdStep, RollingState};
-use super::vec::{inverse_rotate, is_finite, renormalized, rotated_by, Quat, V3};
+use super::vec::{inverse_rotate, is_finite, larger, renormalized, rotated_by, smaller, Quat, V3};
 use crate::scenario::{ContactConfig, RollingModel, Scenario, WallName};
 use crate::sink::LogMessage;
 use fruitdem_schemas::v1;
@@ -434,34 +434,41 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
     /// any order or in parallel.
     #[inline(always)]
     fn rest(&self, c: &mut Contact, a: &Active) -> LawOut {
-        let mut fr = self.front(c, a);
+        // Each apple's values are looked up once (one bounds check each) for the whole law.
+        let ki = self.kin.at(a.i as usize);
+        let kj = if a.j == NONE {
+            None
+        } else {
+            Some(self.kin.at(a.j as usize))
+        };
+        let mut fr = self.front(c, a, ki, kj);
         let kt = c.params.kt_coeff * fr.sd;
         fr.ft = law::coulomb_cap(&mut c.xi, fr.ft, kt, c.params.mu, fr.fn_);
-        self.back(c, a, &fr)
+        self.back(c, a, ki, kj, &fr)
     }
 
-    /// Relative velocity of the contact point of `a` (apple minus other body).
+    /// Relative velocity of the contact point of `a` (apple `ki` minus the other body: apple
+    /// `kj`, or the wall when `None`).
     #[inline(always)]
-    fn contact_velocity(&self, a: &Active) -> V3 {
-        let ki = self.kin.at(a.i as usize);
+    fn contact_velocity(&self, a: &Active, ki: &Kin, kj: Option<&Kin>) -> V3 {
         let arm_i = a.n * (-ki.r);
-        if a.j == NONE {
-            ki.v + ki.w.cross(&arm_i) - self.wall_v
-        } else {
-            let kj = self.kin.at(a.j as usize);
-            let arm_j = a.n * kj.r;
-            (ki.v + ki.w.cross(&arm_i)) - (kj.v + kj.w.cross(&arm_j))
+        match kj {
+            None => ki.v + ki.w.cross(&arm_i) - self.wall_v,
+            Some(kj) => {
+                let arm_j = a.n * kj.r;
+                (ki.v + ki.w.cross(&arm_i)) - (kj.v + kj.w.cross(&arm_j))
+            }
         }
     }
 
     /// First phase of the law (spring already rotated): normal force and the tangential
     /// trial force −k_t·ξ with ξ incremented by v_t·dt (the Coulomb cap comes next).
     #[inline(always)]
-    fn front(&self, c: &mut Contact, a: &Active) -> Front {
+    fn front(&self, c: &mut Contact, a: &Active, ki: &Kin, kj: Option<&Kin>) -> Front {
         let dt = self.dt;
         let n = a.n;
         let delta = a.delta;
-        let vc = self.contact_velocity(a);
+        let vc = self.contact_velocity(a, ki, kj);
         let delta_dot = -vc.dot(&n);
         let (fn_, damp, sd) = match c.params.plastic {
             None => law::normal_force(c.params.normal, delta, delta_dot),
@@ -488,10 +495,9 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
     /// Last phase of the law (after the Coulomb cap): rolling and twisting resistance,
     /// statistics, peak tracker, overlap check. Returns the contact's force.
     #[inline(always)]
-    fn back(&self, c: &mut Contact, a: &Active, fr: &Front) -> LawOut {
+    fn back(&self, c: &mut Contact, a: &Active, ki: &Kin, kj: Option<&Kin>, fr: &Front) -> LawOut {
         let dt = self.dt;
         let i = a.i as usize;
-        let ki = self.kin.at(i);
         let ri = ki.r;
         let n = a.n;
         let delta = a.delta;
@@ -500,18 +506,16 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
         let mu_r = self.cfg.rolling_resistance;
         let mu_t = self.cfg.twisting_resistance;
         if mu_r > 0.0 || mu_t > 0.0 {
-            let w_roll = if a.j == NONE {
-                ki.w
-            } else {
-                ki.w - self.kin.at(a.j as usize).w
+            let w_roll = match kj {
+                None => ki.w,
+                Some(kj) => ki.w - kj.w,
             };
             if mu_r > 0.0 {
                 match self.cfg.rolling_model {
                     RollingModel::ConstantTorque => {
-                        let inv_i_sum = if a.j == NONE {
-                            ki.inv_i
-                        } else {
-                            ki.inv_i + self.kin.at(a.j as usize).inv_i
+                        let inv_i_sum = match kj {
+                            None => ki.inv_i,
+                            Some(kj) => ki.inv_i + kj.inv_i,
                         };
                         let wr = w_roll - n * w_roll.dot(&n);
                         let max_t = wr.norm() / (inv_i_sum * dt);
@@ -521,12 +525,16 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
                         // Rolling inertia of Ai et al. (2011),
                         // I_r = [1/(I_i + m_i r_i²) + 1/(I_j + m_j r_j²)]⁻¹.
                         let ii = self.inertia[i] + self.mass[i] * ri * ri;
-                        let i_r = if a.j == NONE {
-                            ii
-                        } else {
-                            let j = a.j as usize;
-                            let rj = self.kin.at(j).r;
-                            rolling::rolling_inertia(ii, self.inertia[j] + self.mass[j] * rj * rj)
+                        let i_r = match kj {
+                            None => ii,
+                            Some(kj) => {
+                                let j = a.j as usize;
+                                let rj = kj.r;
+                                rolling::rolling_inertia(
+                                    ii,
+                                    self.inertia[j] + self.mass[j] * rj * rj,
+                                )
+                            }
                         };
                         // Tangent stiffness of the Hertz spring, dF/dδ = (3/2)·k·δ^{1/2} (ours).
                         let p = EpsdStep::new(
@@ -557,8 +565,8 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
         }
         // Statistics.
         let st = &mut c.stats;
-        st.max_force_n = st.max_force_n.max(fn_);
-        st.max_overlap_m = st.max_overlap_m.max(delta);
+        st.max_force_n = larger(st.max_force_n, fn_);
+        st.max_overlap_m = larger(st.max_overlap_m, delta);
         st.impulse_n_s += fn_ * dt;
         st.dissipated_j += fr.dissipated_j;
         let now = self.time_s;
@@ -576,10 +584,9 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
             },
             settling,
         });
-        let r_min = if a.j == NONE {
-            ri
-        } else {
-            ri.min(self.kin.at(a.j as usize).r)
+        let r_min = match kj {
+            None => ri,
+            Some(kj) => smaller(ri, kj.r),
         };
         let bad = delta * c.params.apple_overlap_share > self.cfg.max_overlap_fraction * r_min
             || !delta.is_finite();
@@ -1065,19 +1072,26 @@ impl World {
     fn detect(&mut self, slab: &mut Vec<Contact>, active: &mut Vec<Active>) {
         let mut wall_slot = std::mem::take(&mut self.wall_slot);
         let mut pair_slot = std::mem::take(&mut self.pair_slot);
+        // The arrays the walk only reads are moved out of `self` for it, so that the `&mut self`
+        // calls of a beginning or ending contact cannot change them: their pointers and lengths
+        // then stay in registers (−15 % instructions in this loop; back at the end).
+        let pos = std::mem::take(&mut self.pos);
+        let radius = std::mem::take(&mut self.radius);
+        let nlist = std::mem::take(&mut self.nlist);
+        let wall_mask = std::mem::take(&mut self.wall_mask);
         active.clear();
         let pose = self.box_pose;
         let wall_v = V3::new(0.0, 0.0, pose.v_m_per_s);
-        let n_apples = self.pos.len();
+        let n_apples = pos.len();
         let planes = self.wall_planes();
         let e0 = self.events.len();
         // 1. Detection.
         for i in 0..n_apples {
-            let xi = self.pos[i];
-            let ri = self.radius[i];
+            let xi = pos[i];
+            let ri = radius[i];
             // Only the walls the apple can reach before the next rebuild (see `wall_mask`),
             // in ascending wall order as before.
-            let mut mask = self.wall_mask[i];
+            let mut mask = wall_mask[i];
             while mask != 0 {
                 let wi = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
@@ -1089,16 +1103,13 @@ impl World {
                 let mut sl = wall_slot[si];
                 if delta <= 0.0 {
                     if sl != NONE {
-                        self.end_contact(&slab[sl as usize], false);
-                        self.chunks[0].free.push(sl);
-                        self.open -= 1;
+                        self.close_slot(slab, sl);
                         wall_slot[si] = NONE;
                     }
                     continue;
                 }
                 if sl == NONE {
-                    let c = self.begin_wall(i, w, n, wall_v);
-                    sl = self.alloc(slab, c);
+                    sl = self.open_wall(slab, (i, ri), w, n, wall_v);
                     wall_slot[si] = sl;
                 }
                 active.push(Active {
@@ -1110,35 +1121,27 @@ impl World {
                     n,
                 });
             }
-            let (s, e) = (
-                self.nlist.start[i] as usize,
-                self.nlist.start[i + 1] as usize,
-            );
-            for idx in s..e {
-                let j = self.nlist.list[idx] as usize;
-                let d = xi - self.pos[j];
-                let sum = ri + self.radius[j];
+            let (s, e) = (nlist.start[i] as usize, nlist.start[i + 1] as usize);
+            for (&j, slot) in nlist.list[s..e].iter().zip(&mut pair_slot[s..e]) {
+                let j = j as usize;
+                let d = xi - pos[j];
+                let sum = ri + radius[j];
                 let d2 = d.norm_squared();
-                let mut sl = pair_slot[idx];
                 if d2 >= sum * sum {
-                    if sl != NONE {
-                        self.end_contact(&slab[sl as usize], false);
-                        self.chunks[0].free.push(sl);
-                        self.open -= 1;
-                        pair_slot[idx] = NONE;
+                    if *slot != NONE {
+                        self.close_slot(slab, *slot);
+                        *slot = NONE;
                     }
                     continue;
                 }
                 let dist = d2.sqrt();
                 let delta = sum - dist;
                 let n = d * (1.0 / dist);
-                if sl == NONE {
-                    let c = self.begin_pair(i, j, n);
-                    sl = self.alloc(slab, c);
-                    pair_slot[idx] = sl;
+                if *slot == NONE {
+                    *slot = self.open_pair(slab, (i, ri), (j, radius[j]), n);
                 }
                 active.push(Active {
-                    slot: sl,
+                    slot: *slot,
                     i: i as u32,
                     j: j as u32,
                     ev: (self.events.len() - e0) as u32,
@@ -1149,6 +1152,10 @@ impl World {
         }
         self.wall_slot = wall_slot;
         self.pair_slot = pair_slot;
+        self.pos = pos;
+        self.radius = radius;
+        self.nlist = nlist;
+        self.wall_mask = wall_mask;
     }
 
     /// Parts 2 and 3 of [`World::contact_pass`] over this step's `active` contacts (`e0`: the
@@ -1261,12 +1268,56 @@ impl World {
         fresh_contact(i, other, key, id, params, self.time_s, self.settling)
     }
 
-    fn begin_wall(&mut self, i: usize, w: WallName, n: V3, wall_v: V3) -> Contact {
+    /// End the serial pass's contact in slot `sl` (its End event emitted, the slot freed).
+    /// Out of line and cold, like [`World::open_wall`] and [`World::open_pair`]: the walk of
+    /// [`World::detect`] then keeps its values in registers (−25 % instructions there).
+    #[cold]
+    #[inline(never)]
+    fn close_slot(&mut self, slab: &[Contact], sl: u32) {
+        self.end_contact(&slab[sl as usize], false);
+        self.chunks[0].free.push(sl);
+        self.open -= 1;
+    }
+
+    /// Begin the serial pass's contact of apple `i` (radius `ri`) with wall `w`; returns its
+    /// slot.
+    #[cold]
+    #[inline(never)]
+    fn open_wall(
+        &mut self,
+        slab: &mut Vec<Contact>,
+        (i, ri): (usize, f64),
+        w: WallName,
+        n: V3,
+        wall_v: V3,
+    ) -> u32 {
+        let c = self.begin_wall(i, ri, w, n, wall_v);
+        self.alloc(slab, c)
+    }
+
+    /// Begin the serial pass's contact of apples `i` and `j` (with their radii); returns its
+    /// slot.
+    #[cold]
+    #[inline(never)]
+    fn open_pair(
+        &mut self,
+        slab: &mut Vec<Contact>,
+        i: (usize, f64),
+        j: (usize, f64),
+        n: V3,
+    ) -> u32 {
+        let c = self.begin_pair(i, j, n);
+        self.alloc(slab, c)
+    }
+
+    /// The contact of apple `i` (radius `ri`) with wall `w` that begins now, its Begin event
+    /// emitted.
+    fn begin_wall(&mut self, i: usize, ri: f64, w: WallName, n: V3, wall_v: V3) -> Contact {
         let (params, v0, vcl) = wall_onset(
             &self.cfg,
             &self.model,
             w,
-            self.radius[i],
+            ri,
             self.mass[i],
             &self.kin[i],
             &self.quat[i],
@@ -1279,12 +1330,14 @@ impl World {
         c
     }
 
-    fn begin_pair(&mut self, i: usize, j: usize, n: V3) -> Contact {
+    /// The contact of apples `i` and `j` (with their radii) that begins now, its Begin event
+    /// emitted.
+    fn begin_pair(&mut self, (i, ri): (usize, f64), (j, rj): (usize, f64), n: V3) -> Contact {
         let (params, v0, vcl) = pair_onset(
             &self.cfg,
             &self.model,
-            (self.radius[i], self.mass[i], &self.kin[i], &self.quat[i]),
-            (self.radius[j], self.mass[j], &self.kin[j], &self.quat[j]),
+            (ri, self.mass[i], &self.kin[i], &self.quat[i]),
+            (rj, self.mass[j], &self.kin[j], &self.quat[j]),
             n,
         );
         let key = ((i as u64) << 32) | (8 + j as u64);
