@@ -46,6 +46,7 @@ use super::rolling::{self, EpsdStep, RollingState};
 use super::vec::{inverse_rotate, is_finite, larger, renormalized, rotated_by, smaller, Quat, V3};
 use crate::scenario::{ContactConfig, RollingModel, Scenario, WallName};
 use crate::sink::LogMessage;
+use crossbeam_utils::CachePadded;
 use fruitdem_schemas::v1;
 
 /// Steps between renormalisations of the orientation quaternions.
@@ -300,12 +301,16 @@ pub struct World {
     /// Storage of open contacts, one slab per chunk of apples (`bounds`): the contact of apple
     /// i (its first body) lives in the chunk of i; slots are reused through the chunk's `free`.
     /// One chunk on the serial path, one per thread on the parallel one.
-    chunks: Vec<Chunk>,
+    /// Each chunk on cache lines of its own ([`CachePadded`]): every thread writes its chunk's
+    /// `Vec` lengths and counters at every contact, and with two chunks on one cache line the
+    /// bulk bin ran 35 % slower whenever the allocator happened to put them so (false sharing;
+    /// BENCHMARKS.md (d) Session 4).
+    chunks: Vec<CachePadded<Chunk>>,
     /// Apple ranges of the chunks: chunk c holds apples `bounds[c]..bounds[c + 1]`.
     bounds: Vec<usize>,
     /// Per chunk, this step's contacts (in walk order) whose other apple is in a later chunk,
     /// with what that apple gets (parallel path).
-    crosses: Vec<Vec<Cross>>,
+    crosses: Vec<CachePadded<Vec<Cross>>>,
     /// Per-apple weights of the chunk balance (parallel path).
     weight: Vec<u64>,
     /// Slot of the contact of apple i with wall w at `i * 6 + wall_index(w)`, or `NONE`.
@@ -664,7 +669,7 @@ impl World {
             settings: StepSettings {
                 skin_m: 0.3 * r_max,
             },
-            chunks: vec![Chunk::default()],
+            chunks: vec![CachePadded::default()],
             bounds: vec![0, n],
             crosses: Vec::new(),
             weight: Vec::new(),
@@ -1831,7 +1836,7 @@ impl World {
         let bounds: Vec<usize> = (0..=t).map(|c| n * c / t).collect();
         let old = std::mem::take(&mut self.chunks);
         let old_bounds = std::mem::replace(&mut self.bounds, bounds);
-        let mut new: Vec<Chunk> = (0..t).map(|_| Chunk::default()).collect();
+        let mut new: Vec<CachePadded<Chunk>> = (0..t).map(|_| CachePadded::default()).collect();
         let built = self.nlist.start.len() == n + 1;
         let (mut oc, mut nc) = (0, 0);
         for i in 0..n {
@@ -1962,7 +1967,7 @@ impl World {
         let (mut next_id, mut begun, mut peaks) = (self.next_id, 0u64, 0u64);
         let mut pos_sum = 0.0;
         let mut bad = None;
-        for (c, ch) in self.chunks.iter_mut().enumerate() {
+        for (c, ch) in self.chunks.iter_mut().map(|ch| &mut **ch).enumerate() {
             let mut b = 0;
             for m in ch.events.drain(..) {
                 match m {
@@ -2030,7 +2035,7 @@ impl World {
         let wall_cuts: Vec<usize> = self.bounds.iter().map(|&b| 6 * b).collect();
         let planes = self.wall_planes();
         self.ke_of.resize(n, 0.0);
-        self.crosses.resize_with(t, Vec::new);
+        self.crosses.resize_with(t, CachePadded::default);
         let World {
             pos,
             quat,
@@ -2093,8 +2098,10 @@ impl World {
         let quat_l: Vec<Lock<Quat>> = locks(split_parts(&mut quat[..n], bounds));
         let kin_l: Vec<Lock<Kin>> = locks(split_parts(&mut kin[..n], bounds));
         let pair_l: Vec<Lock<u32>> = locks(split_parts(&mut pair_slot[..], &pbase));
-        let cross_l: Vec<RwLock<&mut Vec<Cross>>> = crosses.iter_mut().map(RwLock::new).collect();
-        let own: Vec<Mutex<Own>> = split_parts(&mut force[..n], bounds)
+        let cross_l: Vec<RwLock<&mut Vec<Cross>>> =
+            crosses.iter_mut().map(|c| RwLock::new(&mut **c)).collect();
+        // Padded like the chunks: each thread locks its own entry.
+        let own: Vec<CachePadded<Mutex<Own>>> = split_parts(&mut force[..n], bounds)
             .into_iter()
             .zip(split_parts(&mut torque[..n], bounds))
             .zip(split_parts(&mut vel[..n], bounds))
@@ -2104,15 +2111,15 @@ impl World {
             .zip(chunks.iter_mut())
             .map(
                 |((((((force, torque), vel), omega), wall_slot), ke_of), ch)| {
-                    Mutex::new(Own {
+                    CachePadded::new(Mutex::new(Own {
                         force,
                         torque,
                         vel,
                         omega,
                         wall_slot,
                         ke_of,
-                        ch,
-                    })
+                        ch: &mut **ch,
+                    }))
                 },
             )
             .collect();
