@@ -593,8 +593,9 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
             None => ri,
             Some(kj) => smaller(ri, kj.r),
         };
-        let bad = delta * c.params.apple_overlap_share > self.cfg.max_overlap_fraction * r_min
-            || !delta.is_finite();
+        // Written as "not within the limit", this is also true for a NaN or infinite overlap
+        // (the share is positive and finite), with one comparison.
+        let bad = !(delta * c.params.apple_overlap_share <= self.cfg.max_overlap_fraction * r_min);
         LawOut {
             f: n * fn_ + fr.ft,
             roll,
@@ -1677,20 +1678,48 @@ impl<T> At<T> for [T] {
 }
 
 /// An array read through the per-chunk parts it is split into (`starts[c]` is the first index
-/// of part c).
+/// of part c), with one part, that of the reading thread's own chunk, looked up first: nearly
+/// every apple a chunk's contacts touch is its own, and a part search per lookup was a fifth
+/// of the parallel contact law's instructions.
 struct Parts<'a, T> {
     starts: &'a [usize],
     parts: Vec<&'a [T]>,
+    /// First index of the own part, and the part.
+    home_start: usize,
+    home: &'a [T],
 }
 
-impl<T> At<T> for Parts<'_, T> {
-    #[inline(always)]
-    fn at(&self, j: usize) -> &T {
+impl<'a, T> Parts<'a, T> {
+    /// The parts `parts` of an array split at `starts`, part `home` looked up first.
+    fn new(starts: &'a [usize], parts: Vec<&'a [T]>, home: usize) -> Self {
+        Parts {
+            starts,
+            home_start: starts[home],
+            home: parts[home],
+            parts,
+        }
+    }
+
+    /// Element `j` from whichever part holds it.
+    #[cold]
+    #[inline(never)]
+    fn search(&self, j: usize) -> &T {
         let mut c = self.parts.len() - 1;
         while self.starts[c] > j {
             c -= 1;
         }
         &self.parts[c][j - self.starts[c]]
+    }
+}
+
+impl<T> At<T> for Parts<'_, T> {
+    #[inline(always)]
+    fn at(&self, j: usize) -> &T {
+        // An index below the own part wraps around to a large offset and fails `get` too.
+        match self.home.get(j.wrapping_sub(self.home_start)) {
+            Some(x) => x,
+            None => self.search(j),
+        }
     }
 }
 
@@ -2165,18 +2194,9 @@ impl World {
             let quat_g = read_all(&quat_l);
             let kin_g = read_all(&kin_l);
             let starts = &sh.bounds[..t];
-            let pos_p = Parts {
-                starts,
-                parts: pos_g.iter().map(|g| &***g).collect(),
-            };
-            let quat_p = Parts {
-                starts,
-                parts: quat_g.iter().map(|g| &***g).collect(),
-            };
-            let kin_p = Parts {
-                starts,
-                parts: kin_g.iter().map(|g| &***g).collect(),
-            };
+            let pos_p = Parts::new(starts, pos_g.iter().map(|g| &***g).collect(), tid);
+            let quat_p = Parts::new(starts, quat_g.iter().map(|g| &***g).collect(), tid);
+            let kin_p = Parts::new(starts, kin_g.iter().map(|g| &***g).collect(), tid);
             {
                 let mut ps = pair_l[tid].write().unwrap_or_else(|e| e.into_inner());
                 let mut cross = cross_l[tid].write().unwrap_or_else(|e| e.into_inner());
