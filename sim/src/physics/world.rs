@@ -128,8 +128,8 @@ struct LawCtx<'a, K: At<Kin> + ?Sized = [Kin], Q: At<Quat> + ?Sized = [Quat]> {
     mass: &'a [f64],
 }
 
-/// First phase of one contact law in the serial pass (see [`World::law_front`]): what the
-/// Coulomb cap and the rest of the law need (48 bytes, so the scratch stays small).
+/// First phase of one contact law ([`LawCtx::front`]): what the Coulomb cap and the rest of
+/// the law need (48 bytes).
 #[derive(Debug, Clone, Copy, Default)]
 struct Front {
     /// Normal force (N), clipped at 0.
