@@ -313,6 +313,9 @@ pub struct World {
     crosses: Vec<CachePadded<Vec<Cross>>>,
     /// Per-apple weights of the chunk balance (parallel path).
     weight: Vec<u64>,
+    /// Per apple, whether a neighbour-list pair reaches it from an earlier chunk (parallel
+    /// path; see [`World::mark_inbound`]).
+    inbound: Vec<bool>,
     /// Slot of the contact of apple i with wall w at `i * 6 + wall_index(w)`, or `NONE`.
     wall_slot: Vec<u32>,
     /// Per apple, bit `k` set if wall `walls[k]` is tested in the detection (see
@@ -595,6 +598,7 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
         };
         // Written as "not within the limit", this is also true for a NaN or infinite overlap
         // (the share is positive and finite), with one comparison.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
         let bad = !(delta * c.params.apple_overlap_share <= self.cfg.max_overlap_fraction * r_min);
         LawOut {
             f: n * fn_ + fr.ft,
@@ -674,6 +678,7 @@ impl World {
             bounds: vec![0, n],
             crosses: Vec::new(),
             weight: Vec::new(),
+            inbound: Vec::new(),
             wall_slot: vec![NONE; 6 * n],
             wall_mask: vec![all_walls; n],
             pair_slot: Vec::new(),
@@ -1585,7 +1590,8 @@ struct Chunk {
     begins: Vec<u32>,
     /// Indices into `active` of this step's confirmed peaks.
     peaks: Vec<u32>,
-    /// Force and torque terms of each entry of `active`.
+    /// This step's deferred force and torque terms of the chunk's [`World::inbound`] apples,
+    /// in walk order.
     out: Vec<Out>,
     /// Index into `active` of the first excessive overlap of this step.
     bad: Option<usize>,
@@ -1640,16 +1646,16 @@ struct Cross {
     j: u32,
 }
 
-/// Force and torques of one contact of the parallel step, added to its apples by their owners.
+/// One force and torque term of an apple whose sums wait for the other threads (an
+/// [`World::inbound`] apple), added in the force-sum phase after the terms of earlier chunks.
 #[derive(Debug, Clone, Copy, Default)]
 struct Out {
-    /// Force on the first apple (N); the other apple gets −f.
+    /// The apple, counted from the chunk's first.
+    x: u32,
+    /// What its force gets added (N): the contact's force, negated for the other apple.
     f: V3,
-    /// Torque term of the first apple (arm × f, plus the rolling torque when on).
-    ti: V3,
-    /// Torque term of the other apple: arm × f without rolling resistance (subtracted), with
-    /// it arm × (−f) − rolling torque (added), as in the serial accumulation.
-    tj: V3,
+    /// What its torque gets added (N m), the term of the serial accumulation.
+    t: V3,
 }
 
 /// The world's own thread pool. A clone of the world gets none and builds its own on its first
@@ -1827,6 +1833,8 @@ struct Shared<'a> {
     wall_v: V3,
     has_roll: bool,
     need_rebuild: bool,
+    /// See [`World::inbound`].
+    inbound: &'a [bool],
 }
 
 type Lock<'a, T> = std::sync::RwLock<&'a mut [T]>;
@@ -1894,6 +1902,29 @@ impl World {
             }
         }
         self.chunks = new;
+        self.mark_inbound();
+    }
+
+    /// Mark the apples that a neighbour-list pair (i, x) with i in an earlier chunk reaches.
+    /// Only their force and torque sums have to wait for the other threads (the terms of the
+    /// earlier chunks come first in the serial order); the contact laws add every other
+    /// apple's terms at once. Called when the chunks or the list change.
+    fn mark_inbound(&mut self) {
+        let n = self.len();
+        self.inbound.clear();
+        self.inbound.resize(n, false);
+        if self.nlist.start.len() != n + 1 {
+            return;
+        }
+        for c in 0..self.chunks.len() {
+            let (lo, hi) = (self.bounds[c], self.bounds[c + 1]);
+            let (a, b) = (self.nlist.start[lo] as usize, self.nlist.start[hi] as usize);
+            for &j in &self.nlist.list[a..b] {
+                if j as usize >= hi {
+                    self.inbound[j as usize] = true;
+                }
+            }
+        }
     }
 
     /// Move the chunk bounds so that the chunks have about equal work ([`WEIGHT_APPLE`] per
@@ -1989,6 +2020,7 @@ impl World {
         if self.region(kd, true, pool, inside) {
             self.rebuild_neighbours(Some((pool, t)));
             self.rebalance();
+            self.mark_inbound();
             self.region(kd, false, pool, inside);
         }
         // Messages in walk order: chunk after chunk; contact ids are given here, in that order.
@@ -2096,6 +2128,7 @@ impl World {
             need_rebuild,
             bounds,
             box_pose,
+            inbound,
             ..
         } = self;
         let bounds: &[usize] = bounds;
@@ -2122,6 +2155,7 @@ impl World {
             wall_v: V3::new(0.0, 0.0, box_pose.v_m_per_s),
             has_roll: cfg.rolling_resistance > 0.0 || cfg.twisting_resistance > 0.0,
             need_rebuild: *need_rebuild,
+            inbound,
         };
         let pos_l: Vec<Lock<V3>> = locks(split_parts(&mut pos[..n], bounds));
         let quat_l: Vec<Lock<Quat>> = locks(split_parts(&mut quat[..n], bounds));
@@ -2147,7 +2181,7 @@ impl World {
                         omega,
                         wall_slot,
                         ke_of,
-                        ch: &mut **ch,
+                        ch,
                     }))
                 },
             )
@@ -2210,7 +2244,15 @@ impl World {
                     &mut ps,
                     me.ch,
                 );
-                laws_chunk(&sh, tid, &kin_p, &quat_p, me.ch, &mut cross);
+                laws_chunk(
+                    &sh,
+                    tid,
+                    &kin_p,
+                    &quat_p,
+                    me.ch,
+                    &mut cross,
+                    (me.force, me.torque),
+                );
             }
             barrier.wait();
             let cross_g: Vec<_> = cross_l[..tid]
@@ -2366,9 +2408,12 @@ fn detect_chunk(
     }
 }
 
-/// Contact laws of the chunk's open contacts (spring rotations first, as in the serial pass);
-/// each contact's force and torque terms go to `out` at its slot; peaks are put into the
-/// chunk's messages where the walk meets them.
+/// Contact laws of the chunk's open contacts (spring rotations first, as in the serial pass),
+/// in walk order. Each term is added at once to the chunk's own `force` and `torque` (indexed
+/// from the chunk's first apple) unless its apple is [`World::inbound`]: such terms go to the
+/// chunk's `out`, and the terms for apples of later chunks to `cross`, both in walk order.
+/// Peaks are put into the chunk's messages where the walk meets them.
+#[allow(clippy::too_many_arguments)]
 #[inline(never)]
 fn laws_chunk(
     sh: &Shared,
@@ -2377,8 +2422,9 @@ fn laws_chunk(
     quat: &Parts<Quat>,
     ch: &mut Chunk,
     cross: &mut Vec<Cross>,
+    (force, torque): (&mut [V3], &mut [V3]),
 ) {
-    let hi = sh.bounds[tid + 1];
+    let (lo, hi) = (sh.bounds[tid], sh.bounds[tid + 1]);
     let ctx = LawCtx {
         dt: sh.dt,
         time_s: sh.time_s,
@@ -2416,9 +2462,38 @@ fn laws_chunk(
                 (arm_i.cross(&o.f), arm_j.cross(&o.f))
             }
         };
-        ch.out.push(Out { f: o.f, ti, tj });
-        if a.j != NONE && a.j as usize >= hi {
-            cross.push(Cross { f: o.f, tj, j: a.j });
+        // The sums of the serial pass, term by term: force[i] += f, torque[i] += ti;
+        // force[j] −= f, torque[j] += tj with rolling resistance, −= tj without
+        // (x − y is x + (−y) bit for bit, so a deferred term stores −f and ∓tj).
+        let i = a.i as usize;
+        if sh.inbound[i] {
+            ch.out.push(Out {
+                x: (i - lo) as u32,
+                f: o.f,
+                t: ti,
+            });
+        } else {
+            force[i - lo] += o.f;
+            torque[i - lo] += ti;
+        }
+        if a.j != NONE {
+            let j = a.j as usize;
+            if j >= hi {
+                cross.push(Cross { f: o.f, tj, j: a.j });
+            } else if sh.inbound[j] {
+                ch.out.push(Out {
+                    x: (j - lo) as u32,
+                    f: -o.f,
+                    t: if sh.has_roll { tj } else { -tj },
+                });
+            } else {
+                force[j - lo] -= o.f;
+                if sh.has_roll {
+                    torque[j - lo] += tj;
+                } else {
+                    torque[j - lo] -= tj;
+                }
+            }
         }
         if o.bad && ch.bad.is_none() {
             ch.bad = Some(k);
@@ -2448,11 +2523,13 @@ fn laws_chunk(
     }
 }
 
-/// Force and torque sums of the chunk's apples in the serial walk order, then the second half
-/// kick. In that order an apple x gets first the terms of the pairs (i, x), i < x ascending,
-/// then those of its own contacts (walls, then pairs (x, j), j ascending). The pairs (i, x)
-/// with i in an earlier chunk are in that chunk's `Cross` list (chunks in order, each in walk
-/// order), then come those with i in this chunk (its `active` list is in walk order).
+/// The rest of the force and torque sums of the chunk's apples in the serial walk order, then
+/// the second half kick. In that order an apple x gets first the terms of the pairs (i, x),
+/// i < x ascending, then those of its own contacts (walls, then pairs (x, j), j ascending).
+/// The contact laws ([`laws_chunk`]) already added all terms of the apples that no earlier
+/// chunk reaches; an [`World::inbound`] apple gets here first the terms of the pairs (i, x)
+/// with i in an earlier chunk, from that chunk's `Cross` list (chunks in order, each in walk
+/// order), then its deferred terms of this chunk (`out`, in walk order).
 #[inline(never)]
 fn accumulate_chunk(
     sh: &Shared,
@@ -2480,21 +2557,9 @@ fn accumulate_chunk(
         }
     }
     let ch = &mut *me.ch;
-    for (a, o) in ch.active.iter().zip(&ch.out) {
-        if a.j != NONE && (a.j as usize) < hi {
-            let j = a.j as usize - lo;
-            force[j] -= o.f;
-            if sh.has_roll {
-                torque[j] += o.tj;
-            } else {
-                torque[j] -= o.tj;
-            }
-        }
-    }
-    for (a, o) in ch.active.iter().zip(&ch.out) {
-        let i = a.i as usize - lo;
-        force[i] += o.f;
-        torque[i] += o.ti;
+    for d in &ch.out {
+        force[d.x as usize] += d.f;
+        torque[d.x as usize] += d.t;
     }
     let mut pos_sum = 0.0;
     for x in lo..hi {
