@@ -1096,7 +1096,8 @@ impl World {
         let mut pair_slot = std::mem::take(&mut self.pair_slot);
         // The arrays the walk only reads are moved out of `self` for it, so that the `&mut self`
         // calls of a beginning or ending contact cannot change them: their pointers and lengths
-        // then stay in registers (−15 % instructions in this loop; back at the end).
+        // then stay in registers (signal3: 21.2 k → 20.6 k instructions per step in this
+        // function; they go back at the end).
         let pos = std::mem::take(&mut self.pos);
         let radius = std::mem::take(&mut self.radius);
         let nlist = std::mem::take(&mut self.nlist);
@@ -1292,7 +1293,8 @@ impl World {
 
     /// End the serial pass's contact in slot `sl` (its End event emitted, the slot freed).
     /// Out of line and cold, like [`World::open_wall`] and [`World::open_pair`]: the walk of
-    /// [`World::detect`] then keeps its values in registers (−25 % instructions there).
+    /// [`World::detect`] then keeps more of its values in registers (signal3: 20.6 k → 19.3 k
+    /// instructions per step there).
     #[cold]
     #[inline(never)]
     fn close_slot(&mut self, slab: &[Contact], sl: u32) {
