@@ -48,7 +48,6 @@ use crate::scenario::{ContactConfig, RollingModel, Scenario, WallName};
 use crate::sink::LogMessage;
 use crossbeam_utils::CachePadded;
 use fruitdem_schemas::v1;
-use smallvec::SmallVec;
 
 /// Steps between renormalisations of the orientation quaternions.
 pub const RENORMALISE_EVERY: u64 = 16;
@@ -62,16 +61,6 @@ const NONE: u32 = u32::MAX;
 /// 1000 apples 0.254–0.259 vs 0.284 s, 2000 apples 0.234–0.237 vs 0.328 s, the 2000-apple bulk
 /// bin 0.491–0.495 vs 0.780–0.788 s; BENCHMARKS.md (d) Session 3)**.
 pub const DEFAULT_PARALLEL_MIN_APPLES: usize = 1_000;
-
-/// Chunk count up to which the per-chunk views of one parallel step live on the stack
-/// ([`PerChunk`]) instead of in ≈ 30 small allocations per step (ours; more threads work too,
-/// with those allocations). Up to it the step itself allocates nothing; rayon's broadcast
-/// allocates its 32-byte job (`valgrind --tool=dhat`: 1 block per step of the bulk bin, from
-/// 33; BENCHMARKS.md (d) Session 4).
-const INLINE_CHUNKS: usize = 8;
-
-/// Per-chunk values of one parallel step (see [`INLINE_CHUNKS`]).
-type PerChunk<T> = SmallVec<[T; INLINE_CHUNKS]>;
 
 /// Chunk-balance weight of one apple (integration, detection, force sum) and of one open
 /// contact (contact law) **(ours, from the per-phase times of the parallel bulk bin: a contact
@@ -1702,7 +1691,7 @@ impl<T> At<T> for [T] {
 /// of the parallel contact law's instructions.
 struct Parts<'a, T> {
     starts: &'a [usize],
-    parts: PerChunk<&'a [T]>,
+    parts: Vec<&'a [T]>,
     /// First index of the own part, and the part.
     home_start: usize,
     home: &'a [T],
@@ -1710,7 +1699,7 @@ struct Parts<'a, T> {
 
 impl<'a, T> Parts<'a, T> {
     /// The parts `parts` of an array split at `starts`, part `home` looked up first.
-    fn new(starts: &'a [usize], parts: PerChunk<&'a [T]>, home: usize) -> Self {
+    fn new(starts: &'a [usize], parts: Vec<&'a [T]>, home: usize) -> Self {
         Parts {
             starts,
             home_start: starts[home],
@@ -1744,8 +1733,8 @@ impl<T> At<T> for Parts<'_, T> {
 
 /// Split `v` at the ascending offsets `cuts` (first 0, last `v.len()`) into `cuts.len() − 1`
 /// consecutive parts.
-fn split_parts<'a, T>(mut v: &'a mut [T], cuts: &[usize]) -> PerChunk<&'a mut [T]> {
-    let mut out = PerChunk::new();
+fn split_parts<'a, T>(mut v: &'a mut [T], cuts: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(cuts.len().saturating_sub(1));
     for w in cuts.windows(2) {
         let (a, b) = std::mem::take(&mut v).split_at_mut(w[1] - w[0]);
         out.push(a);
@@ -1853,14 +1842,12 @@ struct Shared<'a> {
 type Lock<'a, T> = std::sync::RwLock<&'a mut [T]>;
 
 /// A lock per part.
-fn locks<T>(parts: PerChunk<&mut [T]>) -> PerChunk<Lock<'_, T>> {
+fn locks<T>(parts: Vec<&mut [T]>) -> Vec<Lock<'_, T>> {
     parts.into_iter().map(std::sync::RwLock::new).collect()
 }
 
 /// Read guards of every chunk's part of an array.
-fn read_all<'g, T>(
-    locks: &'g [Lock<'_, T>],
-) -> PerChunk<std::sync::RwLockReadGuard<'g, &'g mut [T]>> {
+fn read_all<'g, T>(locks: &'g [Lock<'_, T>]) -> Vec<std::sync::RwLockReadGuard<'g, &'g mut [T]>> {
     locks
         .iter()
         .map(|l| l.read().unwrap_or_else(|e| e.into_inner()))
@@ -2097,7 +2084,7 @@ impl World {
         let n = self.pos.len();
         let t = self.chunks.len();
         let built = self.nlist.start.len() == n + 1;
-        let pbase: PerChunk<usize> = self
+        let pbase: Vec<usize> = self
             .bounds
             .iter()
             .map(|&b| {
@@ -2108,7 +2095,7 @@ impl World {
                 }
             })
             .collect();
-        let wall_cuts: PerChunk<usize> = self.bounds.iter().map(|&b| 6 * b).collect();
+        let wall_cuts: Vec<usize> = self.bounds.iter().map(|&b| 6 * b).collect();
         let planes = self.wall_planes();
         self.ke_of.resize(n, 0.0);
         self.crosses.resize_with(t, CachePadded::default);
@@ -2172,14 +2159,14 @@ impl World {
             need_rebuild: *need_rebuild,
             inbound,
         };
-        let pos_l: PerChunk<Lock<V3>> = locks(split_parts(&mut pos[..n], bounds));
-        let quat_l: PerChunk<Lock<Quat>> = locks(split_parts(&mut quat[..n], bounds));
-        let kin_l: PerChunk<Lock<Kin>> = locks(split_parts(&mut kin[..n], bounds));
-        let pair_l: PerChunk<Lock<u32>> = locks(split_parts(&mut pair_slot[..], &pbase));
-        let cross_l: PerChunk<RwLock<&mut Vec<Cross>>> =
+        let pos_l: Vec<Lock<V3>> = locks(split_parts(&mut pos[..n], bounds));
+        let quat_l: Vec<Lock<Quat>> = locks(split_parts(&mut quat[..n], bounds));
+        let kin_l: Vec<Lock<Kin>> = locks(split_parts(&mut kin[..n], bounds));
+        let pair_l: Vec<Lock<u32>> = locks(split_parts(&mut pair_slot[..], &pbase));
+        let cross_l: Vec<RwLock<&mut Vec<Cross>>> =
             crosses.iter_mut().map(|c| RwLock::new(&mut **c)).collect();
         // Padded like the chunks: each thread locks its own entry.
-        let own: PerChunk<CachePadded<Mutex<Own>>> = split_parts(&mut force[..n], bounds)
+        let own: Vec<CachePadded<Mutex<Own>>> = split_parts(&mut force[..n], bounds)
             .into_iter()
             .zip(split_parts(&mut torque[..n], bounds))
             .zip(split_parts(&mut vel[..n], bounds))
@@ -2270,11 +2257,11 @@ impl World {
                 );
             }
             barrier.wait();
-            let cross_g: PerChunk<_> = cross_l[..tid]
+            let cross_g: Vec<_> = cross_l[..tid]
                 .iter()
                 .map(|l| l.read().unwrap_or_else(|e| e.into_inner()))
                 .collect();
-            let earlier: PerChunk<&[Cross]> = cross_g.iter().map(|g| g.as_slice()).collect();
+            let earlier: Vec<&[Cross]> = cross_g.iter().map(|g| g.as_slice()).collect();
             accumulate_chunk(&sh, kd.hdt, tid, &earlier, &pos_p, me);
             // All leave together, so that the caller does not go to sleep waiting for the
             // pool's jobs at the end of the scope (a wake-up costs more than this wait).
