@@ -7,7 +7,7 @@ use super::{
 /// Names of the built-in models, in the order `model list` prints them.
 pub const NAMES: [&str; 4] = ["paper", "energy", "hertz-stress", "regression"];
 
-/// The paper's Jonagold model (Van Zeebroeck et al. 2006): BDE(mm) = 5.67·ln(PF[N]) − 18.99,
+/// The paper's Jonagold model (Van Zeebroeck et al. 2006): BDE (mm) = 5.67·ln(PF / 1 N) − 18.99,
 /// zero below PF = 28.5 N; diameter D = 2·√(R*·δ) at the peak (ours).
 pub fn paper() -> Model {
     Model::Regression(Regression {

@@ -1,6 +1,6 @@
 //! Physics: state arrays, contact laws, neighbour grid, integrator, contact events.
 //!
-//! - [`vec`]: the nalgebra vector/quaternion aliases and the quaternion helpers of the hot loop;
+//! - [`vec`](mod@vec): the nalgebra vector/quaternion aliases and the quaternion helpers of the hot loop;
 //! - [`drive`]: the closed-form box motion;
 //! - [`law`]: Kuwabara–Kono normal, Cundall–Strack tangential and rolling parts of the contact law;
 //! - [`plastic`]: Thornton (1997) elastic–perfectly-plastic normal law;

@@ -5,7 +5,7 @@ use super::model::Scenario;
 use std::path::Path;
 
 /// Read and parse the scenario file `path` (no physical validation: see
-/// [`super::validate`]).
+/// [`super::validate`](fn@super::validate)).
 pub fn load_file(path: &Path) -> Result<Scenario, ScenarioError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         ScenarioError::new(

@@ -2,7 +2,7 @@
 //!
 //! - [`preset`] / [`preset_names`]: the built-in scenarios (physics.md §1);
 //! - [`load_file`] / [`parse_str`]: read TOML with errors naming file, line, key and fix;
-//! - [`validate`]: physical sense, fill of the box, time step against contact time;
+//! - [`validate`](fn@validate): physical sense, fill of the box, time step against contact time;
 //! - [`to_toml`] / [`commented_toml`]: write a scenario back out.
 mod error;
 mod load;

@@ -20,7 +20,7 @@ pub fn try_to_toml(s: &Scenario) -> Result<String, ScenarioError> {
 }
 
 /// The scenario as TOML (the text recorded in the log's RunInfo). For a scenario that passed
-/// [`super::validate`] this never fails; otherwise the text is a TOML comment carrying the
+/// [`super::validate`](fn@super::validate) this never fails; otherwise the text is a TOML comment carrying the
 /// error (use [`try_to_toml`] to get it as an error).
 pub fn to_toml(s: &Scenario) -> String {
     try_to_toml(s).unwrap_or_else(|e| format!("# {e}\n"))
