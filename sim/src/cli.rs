@@ -628,7 +628,11 @@ fn print_summary(
             "warning: settling reached time.settling.max_time_s before the fill was still"
         );
     }
-    let _ = writeln!(e, "contacts      {} begun, {} peaks", r.contacts, r.peaks);
+    let _ = writeln!(
+        e,
+        "contacts      {} begun, {} peaks; {} neighbour-list rebuilds",
+        r.contacts, r.peaks, r.neighbour_rebuilds
+    );
     let _ = writeln!(
         e,
         "wall time     {:.2} s ({:.1}× real time, run loop {:.2} s)",
