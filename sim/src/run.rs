@@ -275,7 +275,7 @@ fn states(world: &World) -> LogMessage {
         orientations,
         box_z_m: world.box_pose.z_m,
         box_velocity_z_m_per_s: world.box_pose.v_m_per_s,
-        kinetic_energy_j: world.kinetic_energy_j,
+        kinetic_energy_j: world.kinetic_energy_j(),
     })
 }
 
@@ -415,7 +415,7 @@ pub fn run_with_options(
             }
         }
         if shaking_start.is_none() {
-            if world.kinetic_energy_j < threshold_j {
+            if world.kinetic_energy_j() < threshold_j {
                 still_s += dt;
             } else {
                 still_s = 0.0;
@@ -473,6 +473,6 @@ fn start_shaking(
     }
     sink.send(LogMessage::ShakingStarted(v1::ShakingStarted {
         time_s: world.time_s,
-        kinetic_energy_j: world.kinetic_energy_j,
+        kinetic_energy_j: world.kinetic_energy_j(),
     }))
 }

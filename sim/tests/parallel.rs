@@ -194,6 +194,6 @@ fn switching_the_thread_count_mid_run_changes_nothing() {
     assert_eq!(serial.quat, switched.quat);
     assert_eq!(serial.force, switched.force);
     assert_eq!(serial.torque, switched.torque);
-    assert_eq!(serial.kinetic_energy_j, switched.kinetic_energy_j);
+    assert_eq!(serial.kinetic_energy_j(), switched.kinetic_energy_j());
     assert_eq!(serial.contacts(), switched.contacts());
 }

@@ -340,8 +340,12 @@ pub struct World {
     pub peaks_emitted: u64,
     /// Neighbour-list rebuilds so far.
     pub rebuilds: u64,
-    /// Kinetic energy (translation + rotation) at the current time level (J).
-    pub kinetic_energy_j: f64,
+    /// Kinetic energy (translation + rotation) at the current time level (J) when the last
+    /// step was serial; `None` after a parallel step, whose per-apple terms stay in `ke_of`
+    /// until [`World::kinetic_energy_j`] sums them. That sum is in apple order, as the serial
+    /// step adds them, but it runs on one thread: the caller asks for it when it needs it
+    /// (settling, state messages), not at every step.
+    kinetic_energy: Option<f64>,
     /// Apple count from which a step runs in parallel on the world's pool (when
     /// [`World::threads`] is more than one); results are bit-identical either way
     /// (default [`DEFAULT_PARALLEL_MIN_APPLES`], ours).
@@ -694,7 +698,7 @@ impl World {
             contacts_begun: 0,
             peaks_emitted: 0,
             rebuilds: 0,
-            kinetic_energy_j: 0.0,
+            kinetic_energy: None,
             parallel_min_apples: DEFAULT_PARALLEL_MIN_APPLES,
             pool_threads: None,
             pool: PoolCell(None),
@@ -711,7 +715,7 @@ impl World {
                 inv_i: w.inv_inertia[i],
             })
             .collect();
-        w.kinetic_energy_j = w.compute_kinetic_energy();
+        w.kinetic_energy = Some(w.compute_kinetic_energy());
         w
     }
 
@@ -807,6 +811,22 @@ impl World {
     /// Step settings in force.
     pub fn settings(&self) -> StepSettings {
         self.settings
+    }
+
+    /// Kinetic energy (translation + rotation) at the current time level (J): the value the
+    /// last step computed, or after a parallel step the sum of its per-apple terms, in apple
+    /// order (the same bits either way).
+    pub fn kinetic_energy_j(&self) -> f64 {
+        match self.kinetic_energy {
+            Some(e) => e,
+            None => {
+                let mut ke = 0.0;
+                for &e in &self.ke_of[..self.len()] {
+                    ke += e;
+                }
+                0.5 * ke
+            }
+        }
     }
 
     /// Translational + rotational kinetic energy (J).
@@ -920,17 +940,18 @@ impl World {
                 }
             }
         }
+        self.kinetic_energy = Some(0.5 * ke);
         self.finish_step(ke, pos_sum, res)
     }
 
-    /// End of a step: kinetic energy, the contact pass's error, finiteness.
+    /// End of a step: the contact pass's error, finiteness (`ke` is any sum of the apples'
+    /// m·v² + I·ω², `pos_sum` any sum of their position components).
     fn finish_step(
         &mut self,
         ke: f64,
         pos_sum: f64,
         res: Result<(), Instability>,
     ) -> Result<(), Instability> {
-        self.kinetic_energy_j = 0.5 * ke;
         res?;
         if !(ke.is_finite() && pos_sum.is_finite()) {
             let bad = (0..self.len()).find(|&i| {
@@ -1602,6 +1623,9 @@ struct Chunk {
     closed: usize,
     /// Sum of the position components of the chunk's apples (finiteness test).
     pos_sum: f64,
+    /// Sum of m·v² + I·ω² of the chunk's apples (finiteness test only: the kinetic energy
+    /// itself is summed in apple order, [`World::kinetic_energy_j`]).
+    ke_sum: f64,
 }
 
 impl Chunk {
@@ -2029,6 +2053,7 @@ impl World {
         let mut events = std::mem::take(&mut self.events);
         let (mut next_id, mut begun, mut peaks) = (self.next_id, 0u64, 0u64);
         let mut pos_sum = 0.0;
+        let mut ke = 0.0;
         let mut bad = None;
         for (c, ch) in self.chunks.iter_mut().map(|ch| &mut **ch).enumerate() {
             let mut b = 0;
@@ -2051,6 +2076,7 @@ impl World {
             }
             self.open = self.open + ch.opened - ch.closed;
             pos_sum += ch.pos_sum;
+            ke += ch.ke_sum;
             if bad.is_none() {
                 bad = ch.bad.map(|k| (c, k));
             }
@@ -2059,11 +2085,9 @@ impl World {
         self.next_id = next_id;
         self.contacts_begun += begun;
         self.peaks_emitted += peaks;
-        let n = self.len();
-        let mut ke = 0.0;
-        for &e in &self.ke_of[..n] {
-            ke += e;
-        }
+        // The kinetic energy is summed in apple order only when asked for
+        // ([`World::kinetic_energy_j`]); the chunks' own sums serve the finiteness test.
+        self.kinetic_energy = None;
         let res = match bad {
             Some((c, k)) => {
                 let a = self.chunks[c].active[k];
@@ -2564,6 +2588,7 @@ fn accumulate_chunk(
         torque[d.x as usize] += d.t;
     }
     let mut pos_sum = 0.0;
+    let mut ke_sum = 0.0;
     for x in lo..hi {
         let xl = x - lo;
         let (ek, ps) = second_kick(
@@ -2578,7 +2603,9 @@ fn accumulate_chunk(
             pos.at(x),
         );
         me.ke_of[xl] = ek;
+        ke_sum += ek;
         pos_sum += ps;
     }
     ch.pos_sum = pos_sum;
+    ch.ke_sum = ke_sum;
 }
