@@ -8,7 +8,8 @@
 //! 1.0 m × 0.8 m, 4 Hz) on one and two threads with the extrapolated wall time of 10 simulated
 //! minutes (`--skip-bulk` to skip); then a full signal3-like run through `run::run` with a
 //! `NullSink` (10 simulated minutes; `--minutes X` to change, `--skip-full` to skip it).
-//! `--only N` restricts the scaling table to N apples.
+//! `--only N` restricts the scaling table to N apples. `--numbering` adds the bulk bin with
+//! its apples numbered by layer against by column, on two threads (see [`numbering_ab`]).
 use fruitdem_sim::physics::World;
 use fruitdem_sim::run::{initial_apples, run, RunControl};
 use fruitdem_sim::scenario::preset;
@@ -72,6 +73,7 @@ fn scenario(count: u32, duration_s: f64) -> Scenario {
                 count,
                 radius_min_m: 0.0368,
                 radius_max_m: 0.0388,
+                numbering: Numbering::Layers,
             }),
             explicit: vec![],
         },
@@ -194,6 +196,9 @@ fn main() {
             );
         }
     }
+    if args.iter().any(|a| a == "--numbering") {
+        numbering_ab(&args);
+    }
     // Where the time goes: the same 83-apple settled state stepped with contacts (as above)
     // against a contact-free copy (walls removed, apples spread apart, no gravity): the
     // difference is the contact part (neighbour checks + contact laws + events).
@@ -239,4 +244,55 @@ fn main() {
             rep.neighbour_rebuilds
         );
     }
+}
+
+/// The bulk bin on two threads with its apples numbered by layer (the order of placement)
+/// against by column (the preset's [`Numbering::Columns`]): both worlds are settled, then
+/// stepped in alternating blocks of 250 steps, so that a change in the machine's speed during
+/// the measurement (a shared machine) falls on both alike. `--numbering-steps N` sets the
+/// timed steps of each (default 10,000).
+fn numbering_ab(args: &[String]) {
+    let timed: u64 = args
+        .iter()
+        .position(|a| a == "--numbering-steps")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(10_000);
+    let block = 250u64;
+    let mut worlds = Vec::new();
+    for numbering in [Numbering::Layers, Numbering::Columns] {
+        let mut s = preset("bulk_bin").expect("bulk_bin preset");
+        s.apples.random.as_mut().expect("random fill").numbering = numbering;
+        let apples = initial_apples(&s).expect("fill");
+        let mut w = World::new(&s, &apples);
+        w.set_threads(Some(2)).expect("pool");
+        w.parallel_min_apples = 0;
+        worlds.push((numbering, settled(w, 20_000), 0.0f64, 0u64));
+    }
+    let mut done = 0;
+    while done < timed {
+        let k = block.min(timed - done);
+        for (_, w, wall, rebuilds) in worlds.iter_mut() {
+            let r0 = w.rebuilds;
+            let t = Instant::now();
+            for _ in 0..k {
+                w.step().expect("stable");
+                w.events.clear();
+            }
+            *wall += t.elapsed().as_secs_f64();
+            *rebuilds += w.rebuilds - r0;
+        }
+        done += k;
+    }
+    for (numbering, w, wall, rebuilds) in &worlds {
+        println!(
+            "bulk_bin numbered by {numbering:?}, 2 threads: {timed} steps in {wall:.2} s wall, \
+             {:.0} steps/s -> {:.0} s per 10 simulated minutes; {} open contacts, {rebuilds} rebuilds",
+            timed as f64 / wall,
+            6.0e6 * wall / timed as f64,
+            w.open_contact_count()
+        );
+    }
+    let (a, b) = (worlds[0].2, worlds[1].2);
+    println!("columns / layers wall time: {:.3}", b / a);
 }

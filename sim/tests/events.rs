@@ -219,6 +219,7 @@ fn every_begin_has_its_end_in_a_shaken_fill() {
         count: 25,
         radius_min_m: 0.0368,
         radius_max_m: 0.0388,
+        numbering: Numbering::Layers,
     });
     s.time.settling.max_time_s = 1.5;
     s.drive = DriveConfig::Sine {

@@ -14,6 +14,10 @@ use prost::Message;
 /// 300 apples falling into a 0.9 m × 0.9 m box, 0.3 s of settling, then 0.3 s of the signal3
 /// drive (with its 1 s ramp, so the box already moves): many contacts open, close and peak.
 fn scenario() -> Scenario {
+    scenario_numbered(Numbering::Layers)
+}
+
+fn scenario_numbered(numbering: Numbering) -> Scenario {
     Scenario {
         name: "parallel300".into(),
         seed: 11,
@@ -46,6 +50,7 @@ fn scenario() -> Scenario {
                 count: 300,
                 radius_min_m: 0.0368,
                 radius_max_m: 0.0388,
+                numbering,
             }),
             explicit: vec![],
         },
@@ -73,10 +78,10 @@ fn encode(msgs: &[LogMessage]) -> Vec<Vec<u8>> {
         .collect()
 }
 
-fn run_bytes(options: RunOptions) -> Vec<Vec<u8>> {
+fn run_bytes(s: &Scenario, options: RunOptions) -> Vec<Vec<u8>> {
     let mut sink = VecSink::default();
     run_with_options(
-        &scenario(),
+        s,
         "parallel",
         &mut sink,
         &mut RunControl::default(),
@@ -87,16 +92,19 @@ fn run_bytes(options: RunOptions) -> Vec<Vec<u8>> {
 }
 
 /// Parallel pass forced on (threshold 0), thread count from the installed rayon pool.
-fn run_in_pool(threads: usize) -> Vec<Vec<u8>> {
+fn run_in_pool(s: &Scenario, threads: usize) -> Vec<Vec<u8>> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap()
         .install(|| {
-            run_bytes(RunOptions {
-                threads: None,
-                parallel_min_apples: 0,
-            })
+            run_bytes(
+                s,
+                RunOptions {
+                    threads: None,
+                    parallel_min_apples: 0,
+                },
+            )
         })
 }
 
@@ -104,37 +112,48 @@ fn first_difference(a: &[Vec<u8>], b: &[Vec<u8>]) -> Option<usize> {
     (0..a.len().max(b.len())).find(|&k| a.get(k) != b.get(k))
 }
 
+/// Both numberings of the fill: with `columns` the chunks are vertical slabs, whose
+/// cross-chunk pairs and inbound apples differ from those of the horizontal slabs of `layers`.
 #[test]
 fn same_bytes_for_one_two_and_three_threads_and_the_serial_pass() {
-    let serial = run_bytes(RunOptions {
-        threads: Some(1),
-        parallel_min_apples: usize::MAX,
-    });
-    // The run must exercise contacts, or the comparison proves nothing.
-    let (begins, peaks, ends) = serial.iter().fold((0, 0, 0), |(b, p, e), m| match m[0] {
-        2 => (b + 1, p, e),
-        3 => (b, p + 1, e),
-        4 => (b, p, e + 1),
-        _ => (b, p, e),
-    });
-    assert!(
-        begins > 300 && peaks > 300 && ends > 100,
-        "too few events: {begins} begins, {peaks} peaks, {ends} ends"
-    );
-    for threads in [1usize, 2, 3] {
-        let par = run_in_pool(threads);
-        assert_eq!(
-            first_difference(&serial, &par),
-            None,
-            "{threads} threads (pool installed) differ from the serial pass"
+    for numbering in [Numbering::Layers, Numbering::Columns] {
+        let s = scenario_numbered(numbering);
+        let serial = run_bytes(
+            &s,
+            RunOptions {
+                threads: Some(1),
+                parallel_min_apples: usize::MAX,
+            },
         );
+        // The run must exercise contacts, or the comparison proves nothing.
+        let (begins, peaks, ends) = serial.iter().fold((0, 0, 0), |(b, p, e), m| match m[0] {
+            2 => (b + 1, p, e),
+            3 => (b, p + 1, e),
+            4 => (b, p, e + 1),
+            _ => (b, p, e),
+        });
+        assert!(
+            begins > 300 && peaks > 300 && ends > 100,
+            "{numbering:?}: too few events: {begins} begins, {peaks} peaks, {ends} ends"
+        );
+        for threads in [1usize, 2, 3] {
+            let par = run_in_pool(&s, threads);
+            assert_eq!(
+                first_difference(&serial, &par),
+                None,
+                "{numbering:?}: {threads} threads (pool installed) differ from the serial pass"
+            );
+        }
+        // A pool owned by the run (RunOptions::threads) gives the same bytes too.
+        let own = run_bytes(
+            &s,
+            RunOptions {
+                threads: Some(2),
+                parallel_min_apples: 0,
+            },
+        );
+        assert_eq!(first_difference(&serial, &own), None, "{numbering:?}");
     }
-    // A pool owned by the run (RunOptions::threads) gives the same bytes too.
-    let own = run_bytes(RunOptions {
-        threads: Some(2),
-        parallel_min_apples: 0,
-    });
-    assert_eq!(first_difference(&serial, &own), None);
 }
 
 /// The same world stepped serially all along and with the thread count switched every 1000

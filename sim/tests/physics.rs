@@ -407,6 +407,7 @@ fn random_fill_scenario(count: u32, seed: u64) -> Scenario {
         count,
         radius_min_m: 0.0368,
         radius_max_m: 0.0388,
+        numbering: Numbering::Layers,
     });
     s
 }

@@ -1,7 +1,7 @@
 //! Scenario presets, loading errors, validation and TOML round trips.
 use fruitdem_sim::scenario::{
     commented_toml, parse_str, preset, preset_names, shortest_contact_time_s, to_toml, validate,
-    DriveConfig, ExplicitApple, RandomFill, Scenario, WallName,
+    DriveConfig, ExplicitApple, Numbering, RandomFill, Scenario, WallName,
 };
 use std::path::Path;
 
@@ -80,6 +80,17 @@ fn bulk_bin_and_drop_presets() {
     );
     assert_eq!(sine_of(&b).0, sine_of(&signal3()).0);
     assert_eq!(sine_of(&b).2, 4.0);
+    // The bulk bin numbers its apples by column (for the parallel step); the paper's boxes
+    // keep the order of placement, which their earlier logs were made with.
+    assert_eq!(
+        b.apples.random.as_ref().unwrap().numbering,
+        Numbering::Columns
+    );
+    for name in ["signal1", "signal2", "signal3"] {
+        let s = preset(name).unwrap();
+        assert_eq!(s.apples.random.unwrap().numbering, Numbering::Layers);
+        assert!(!to_toml(&preset(name).unwrap()).contains("numbering"));
+    }
 
     let d = preset("drop").unwrap();
     assert_eq!(d.drive, DriveConfig::None);
@@ -485,6 +496,12 @@ fn bad_values_and_missing_keys_are_named() {
     assert!(e.contains("`radius_max_m` is missing"), "{e}");
     let e = parse_err("name = \"x\"\n");
     assert!(e.contains("`apples` is missing"), "{e}");
+    let e = parse_err(&format!("{MINIMAL}numbering = \"diagonal\"\n"));
+    assert!(
+        e.contains("my.toml:5:") && e.contains("key `apples.random.numbering`"),
+        "{e}"
+    );
+    assert!(e.contains("\"layers\", \"columns\""), "{e}");
     let e = parse_err(&format!("{MINIMAL}[drive]\nkind = \"sin\"\n"));
     assert!(e.contains("did you mean \"sine\"?"), "{e}");
     let e = parse_err("[apples.random\n");

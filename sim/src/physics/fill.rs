@@ -7,13 +7,14 @@
 //! inside its own cell of edge d, so no two apples overlap and none touches a wall. Full layers
 //! are filled bottom-up; the sites of the top layer are drawn at random. Radii are uniform in
 //! [radius_min_m, radius_max_m]; orientations are uniformly random unit quaternions; apples
-//! start at rest. All random numbers come from `ChaCha8Rng::seed_from_u64(seed)`, in a fixed
+//! start at rest. The apples are numbered in the order of placement, or by lattice column
+//! ([`Numbering`]). All random numbers come from `ChaCha8Rng::seed_from_u64(seed)`, in a fixed
 //! order, so a fill is identical on every machine.
 //!
 //! Explicit apples are placed as given, with their velocities and the identity orientation.
 use super::vec::{normalized, Quat, V3};
 use super::world::AppleInit;
-use crate::scenario::{BoxConfig, ExplicitApple, RandomFill};
+use crate::scenario::{BoxConfig, ExplicitApple, Numbering, RandomFill};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -67,7 +68,7 @@ pub fn random_fill(
         sites.extend(chosen);
     }
     let mut out = Vec::with_capacity(count);
-    for (ix, iy, l) in sites {
+    for &(ix, iy, l) in &sites {
         let r = if r_max > r_min {
             r_min + (r_max - r_min) * rng.random::<f64>()
         } else {
@@ -99,6 +100,13 @@ pub fn random_fill(
             radius_m: r,
         });
     }
+    if fill.numbering == Numbering::Columns {
+        // The same apples, renumbered by site: x column, then y, then layer (a stable sort of
+        // distinct keys, so the order is fully determined).
+        let mut order: Vec<usize> = (0..count).collect();
+        order.sort_by_key(|&k| sites[k]);
+        out = order.into_iter().map(|k| out[k]).collect();
+    }
     Ok(out)
 }
 
@@ -114,4 +122,78 @@ pub fn explicit(apples: &[ExplicitApple]) -> Vec<AppleInit> {
             radius_m: a.radius_m,
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::preset;
+
+    /// Lattice column (x, y) and layer of an apple, recovered from its position alone (the
+    /// jitter keeps it within half a spacing of its site).
+    fn site_of(a: &AppleInit, d: f64, x0: f64, y0: f64) -> (i64, i64, i64) {
+        let p = a.position_m;
+        (
+            ((p.x - x0) / d).round() as i64,
+            ((p.y - y0) / d).round() as i64,
+            ((p.z - 0.5 * d) / d).round() as i64,
+        )
+    }
+
+    /// Bit pattern of everything an apple starts with, to compare fills as sets.
+    fn key(a: &AppleInit) -> [u64; 8] {
+        let (p, q) = (a.position_m, a.orientation);
+        [
+            p.x.to_bits(),
+            p.y.to_bits(),
+            p.z.to_bits(),
+            a.radius_m.to_bits(),
+            q.i.to_bits(),
+            q.j.to_bits(),
+            q.k.to_bits(),
+            q.w.to_bits(),
+        ]
+    }
+
+    #[test]
+    fn columns_numbering_is_the_layer_fill_renumbered_column_by_column() {
+        // The bulk bin: 14 × 11 sites per layer, 12 full layers and a partial 13th.
+        let s = preset("bulk_bin").unwrap();
+        let mut fill = s.apples.random.clone().unwrap();
+        assert_eq!(fill.numbering, Numbering::Columns);
+        let cols = random_fill(&fill, &s.container, 7).unwrap();
+        fill.numbering = Numbering::Layers;
+        let layers = random_fill(&fill, &s.container, 7).unwrap();
+        assert_eq!(cols.len(), 2000);
+        assert_eq!(layers.len(), 2000);
+
+        // The same apples (positions, radii, orientations), only renumbered.
+        let mut a: Vec<[u64; 8]> = cols.iter().map(key).collect();
+        let mut b: Vec<[u64; 8]> = layers.iter().map(key).collect();
+        a.sort_unstable();
+        b.sort_unstable();
+        assert_eq!(a, b);
+
+        let d = 2.0 * fill.radius_max_m * LATTICE_SPACING_PER_DIAMETER;
+        let (nx, ny) = (14.0, 11.0);
+        let (x0, y0) = (-nx * d / 2.0 + d / 2.0, -ny * d / 2.0 + d / 2.0);
+        let sc: Vec<_> = cols.iter().map(|a| site_of(a, d, x0, y0)).collect();
+        let sl: Vec<_> = layers.iter().map(|a| site_of(a, d, x0, y0)).collect();
+        // Columns: x, then y, then height, strictly increasing (one apple per site).
+        assert!(sc.windows(2).all(|w| w[0] < w[1]), "columns order broken");
+        assert_eq!((sc[0].0, sc[1999].0), (0, 13));
+        // Layers: height, then y, then x.
+        let by_layer = |s: &(i64, i64, i64)| (s.2, s.1, s.0);
+        assert!(
+            sl.windows(2).all(|w| by_layer(&w[0]) < by_layer(&w[1])),
+            "layers order broken"
+        );
+        assert_eq!((sl[0].2, sl[1999].2), (0, 12));
+        // The first half of the column numbering spans the full height, and has (nearly)
+        // half of the bottom layer: what makes the two threads' shares alike.
+        let half = &sc[..1000];
+        assert_eq!(half.iter().map(|s| s.2).max(), Some(12));
+        let bottom = half.iter().filter(|s| s.2 == 0).count();
+        assert!((70..=84).contains(&bottom), "{bottom} of 154 bottom sites");
+    }
 }

@@ -232,6 +232,36 @@ pub struct RandomFill {
     pub radius_min_m: f64,
     /// Upper end of the radius range (m).
     pub radius_max_m: f64,
+    /// How the apples are numbered (their ids); the placement is the same either way.
+    #[serde(default, skip_serializing_if = "Numbering::is_layers")]
+    pub numbering: Numbering,
+}
+
+/// How a random fill numbers its apples **(ours)**. The same apples are placed at the same
+/// sites with the same radii and orientations; only their ids differ. The ids fix the order
+/// in which the contact forces are summed, so the two numberings give equally valid but not
+/// identical runs.
+///
+/// The parallel step gives each thread a contiguous range of ids. With `layers`, the ranges
+/// are horizontal slabs of the fill: the bottom slab has fewer apples and more contacts per
+/// apple than the top one, and the work of the per-apple phases cannot be balanced with that
+/// of the contact phases. With `columns`, the ranges are vertical slabs across the box's
+/// length (x), each with the same mix of bottom and top apples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Numbering {
+    /// Layer by layer from the floor upward, x fastest, then y (the order of placement).
+    #[default]
+    Layers,
+    /// Column by column: by lattice x first, then y, then height (from the floor up).
+    Columns,
+}
+
+impl Numbering {
+    /// The default numbering (not written to scenario files).
+    pub fn is_layers(&self) -> bool {
+        *self == Numbering::Layers
+    }
 }
 
 /// One apple given explicitly.

@@ -1,8 +1,8 @@
 //! Built-in scenarios: the three shaking-box experiments of Van Zeebroeck et al. (2006)
 //! (physics.md §1), a bulk bin (issue 5) and a single-apple drop test.
 use super::model::{
-    ApplesConfig, BoxConfig, ContactConfig, DriveConfig, ExplicitApple, RandomFill, Scenario,
-    SettlingConfig, TimeConfig,
+    ApplesConfig, BoxConfig, ContactConfig, DriveConfig, ExplicitApple, Numbering, RandomFill,
+    Scenario, SettlingConfig, TimeConfig,
 };
 
 /// Name of the preset used when neither a preset nor a scenario file is given.
@@ -82,19 +82,25 @@ fn jonagold_fill(count: u32) -> ApplesConfig {
             count,
             radius_min_m: JONAGOLD_RADIUS_MIN_M,
             radius_max_m: JONAGOLD_RADIUS_MAX_M,
+            numbering: Numbering::Layers,
         }),
         explicit: Vec::new(),
     }
 }
 
 /// Issue 5's bulk bin. The bin size and drive are from the issue; a longer settling limit
-/// (30 s) for 2,000 apples falling in is **(ours)**.
+/// (30 s) for 2,000 apples falling in, and the apples numbered by column so that the threads
+/// of the parallel step get equal shares of every phase ([`Numbering::Columns`]), are
+/// **(ours)**.
 fn bulk_bin() -> Scenario {
     let mut s = shaking_box("bulk_bin", 2000, 1.28 * G_M_PER_S2);
     s.container.length_x_m = 1.2;
     s.container.width_y_m = 1.0;
     s.container.height_z_m = 0.8;
     s.time.settling.max_time_s = 30.0;
+    if let Some(r) = s.apples.random.as_mut() {
+        r.numbering = Numbering::Columns;
+    }
     s
 }
 

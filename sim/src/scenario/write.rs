@@ -2,8 +2,8 @@
 //! start a custom scenario from.
 use super::error::ScenarioError;
 use super::model::{
-    DriveConfig, NormalModel, Regression, RestitutionSpec, RollingModel, Scenario, SideMode,
-    WallName,
+    DriveConfig, NormalModel, Numbering, Regression, RestitutionSpec, RollingModel, Scenario,
+    SideMode, WallName,
 };
 use std::fmt::Write as _;
 
@@ -282,6 +282,15 @@ pub fn commented_toml(s: &Scenario) -> String {
         );
         let _ = writeln!(w, "radius_min_m = {}", f(r.radius_min_m));
         let _ = writeln!(w, "radius_max_m = {}", f(r.radius_max_m));
+        if r.numbering == Numbering::Columns {
+            let _ = writeln!(
+                w,
+                "# Apple ids by lattice column (x, then y, then height) instead of layer by \
+                 layer\n# (\"layers\", the default): the same placement, and equal work for \
+                 the threads\n# of the parallel step."
+            );
+            let _ = writeln!(w, "numbering = \"columns\"");
+        }
     }
     for (i, e) in a.explicit.iter().enumerate() {
         let _ = writeln!(w, "\n# Explicit apple {i}.");
