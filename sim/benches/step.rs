@@ -124,20 +124,19 @@ fn time_steps(w: &mut World, n: u32, threads: usize, timed: u64) -> f64 {
     steps_per_s
 }
 
+/// The value after `name` on the command line, if it is there and parses.
+fn arg_value<T: std::str::FromStr>(args: &[String], name: &str) -> Option<T> {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok())
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let skip_full = args.iter().any(|a| a == "--skip-full");
-    let minutes: f64 = args
-        .iter()
-        .position(|a| a == "--minutes")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(10.0);
-    let only: Option<u32> = args
-        .iter()
-        .position(|a| a == "--only")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|s| s.parse().ok());
+    let minutes: f64 = arg_value(&args, "--minutes").unwrap_or(10.0);
+    let only: Option<u32> = arg_value(&args, "--only");
     println!(
         "load average at start: {}",
         std::fs::read_to_string("/proc/loadavg")
@@ -252,12 +251,7 @@ fn main() {
 /// the measurement (a shared machine) falls on both alike. `--numbering-steps N` sets the
 /// timed steps of each (default 10,000).
 fn numbering_ab(args: &[String]) {
-    let timed: u64 = args
-        .iter()
-        .position(|a| a == "--numbering-steps")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(10_000);
+    let timed: u64 = arg_value(args, "--numbering-steps").unwrap_or(10_000);
     let block = 250u64;
     let mut worlds = Vec::new();
     for numbering in [Numbering::Layers, Numbering::Columns] {
