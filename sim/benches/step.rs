@@ -10,6 +10,8 @@
 //! `NullSink` (10 simulated minutes; `--minutes X` to change, `--skip-full` to skip it).
 //! `--only N` restricts the scaling table to N apples. `--numbering` adds the bulk bin with
 //! its apples numbered by layer against by column, on two threads (see [`numbering_ab`]).
+//! `--windows` times the bulk bin over three windows of its run, interleaved (see
+//! [`windows_ab`]).
 use fruitdem_sim::physics::World;
 use fruitdem_sim::run::{initial_apples, run, RunControl};
 use fruitdem_sim::scenario::preset;
@@ -198,6 +200,9 @@ fn main() {
     if args.iter().any(|a| a == "--numbering") {
         numbering_ab(&args);
     }
+    if args.iter().any(|a| a == "--windows") {
+        windows_ab(&args);
+    }
     // Where the time goes: the same 83-apple settled state stepped with contacts (as above)
     // against a contact-free copy (walls removed, apples spread apart, no gravity): the
     // difference is the contact part (neighbour checks + contact laws + events).
@@ -289,4 +294,102 @@ fn numbering_ab(args: &[String]) {
     }
     let (a, b) = (worlds[0].2, worlds[1].2);
     println!("columns / layers wall time: {:.3}", b / a);
+}
+
+/// Settle as `run::run` does: until the kinetic energy has stayed below the scenario's
+/// threshold for `still_for_s` (not before `min_time_s`, at most `max_time_s`); then start the
+/// drive. Returns the world at the drive's start.
+fn settled_like_run(mut w: World, s: &Scenario) -> World {
+    let st = &s.time.settling;
+    let dt = s.time.dt_s;
+    let threshold_j = st.kinetic_energy_per_apple_j * w.len() as f64;
+    let mut still_s = 0.0;
+    loop {
+        w.step().expect("stable");
+        w.events.clear();
+        if w.kinetic_energy_j() < threshold_j {
+            still_s += dt;
+        } else {
+            still_s = 0.0;
+        }
+        let settled = w.time_s >= st.min_time_s && still_s >= st.still_for_s - 0.5 * dt;
+        if settled || w.time_s >= st.max_time_s - 0.5 * dt {
+            break;
+        }
+    }
+    w.settling = false;
+    w.drive.start_s = w.time_s;
+    w
+}
+
+/// Step `w` `steps` times, discarding events.
+fn advance(w: &mut World, steps: u64) {
+    for _ in 0..steps {
+        w.step().expect("stable");
+        w.events.clear();
+    }
+}
+
+/// The bulk bin on two threads over three windows of its run, stepped in alternating blocks of
+/// one drive period (2,500 steps) so that the machine's changes of speed fall on all alike:
+/// (a) the step bench's window (2 s of settling, then from the end of the 1 s ramp), (b) the
+/// same settling but from 3 s after the drive's start, and (c) settled as `run::run` settles,
+/// from 3 s after the drive's start: the window of the CLI measurements (`--duration-s 6`
+/// minus `--duration-s 3`). Each window starts at the same drive phase. `--windows-periods P`
+/// sets the periods timed in each (default 12, i.e. 3 simulated seconds).
+fn windows_ab(args: &[String]) {
+    let periods: u64 = arg_value(args, "--windows-periods").unwrap_or(12);
+    let s = preset("bulk_bin").expect("bulk_bin preset");
+    let apples = initial_apples(&s).expect("fill");
+    let period = (1.0 / (4.0 * s.time.dt_s)).round() as u64;
+    let fresh = || {
+        let mut w = World::new(&s, &apples);
+        w.set_threads(Some(2)).expect("pool");
+        w.parallel_min_apples = 0;
+        w
+    };
+    let bench = settled(fresh(), 20_000);
+    let mut later = bench.clone();
+    advance(&mut later, 20_000);
+    let mut cli = settled_like_run(fresh(), &s);
+    let cli_settled_s = cli.drive.start_s;
+    advance(&mut cli, 30_000);
+    let mut worlds = [
+        (
+            "(a) bench: 2 s settling, from 1 s after the drive start",
+            bench,
+        ),
+        ("(b) 2 s settling, from 3 s after the drive start", later),
+        (
+            "(c) settled as run() does, from 3 s after the drive start",
+            cli,
+        ),
+    ]
+    .map(|(what, w)| (what, w, 0.0f64, 0u64, 0u64));
+    for _ in 0..periods {
+        for (_, w, wall, rebuilds, contacts) in worlds.iter_mut() {
+            let r0 = w.rebuilds;
+            let t = Instant::now();
+            for _ in 0..period {
+                w.step().expect("stable");
+                w.events.clear();
+            }
+            *wall += t.elapsed().as_secs_f64();
+            *rebuilds += w.rebuilds - r0;
+            *contacts += w.open_contact_count() as u64;
+        }
+    }
+    println!(
+        "run() settled the bin in {cli_settled_s:.3} s; {periods} periods of {period} steps each:"
+    );
+    let base = worlds[0].2;
+    for (what, _, wall, rebuilds, contacts) in &worlds {
+        println!(
+            "{what}: {wall:.2} s wall ({:.3} of (a)), {:.0} s per 10 simulated minutes, \
+             {rebuilds} rebuilds, {:.0} open contacts at the period ends on average",
+            wall / base,
+            6.0e6 * wall / (periods * period) as f64,
+            *contacts as f64 / periods as f64
+        );
+    }
 }
