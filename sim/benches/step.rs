@@ -11,7 +11,8 @@
 //! `--only N` restricts the scaling table to N apples. `--numbering` adds the bulk bin with
 //! its apples numbered by layer against by column, on two threads (see [`numbering_ab`]).
 //! `--windows` times the bulk bin over three windows of its run, interleaved (see
-//! [`windows_ab`]).
+//! [`windows_ab`]). `--avx2` times the serial step's AVX2 clone against its baseline code on the
+//! 83-apple box, interleaved (see [`avx2_ab`]).
 use fruitdem_sim::physics::World;
 use fruitdem_sim::run::{initial_apples, run, RunControl};
 use fruitdem_sim::scenario::preset;
@@ -203,6 +204,9 @@ fn main() {
     if args.iter().any(|a| a == "--windows") {
         windows_ab(&args);
     }
+    if args.iter().any(|a| a == "--avx2") {
+        avx2_ab(&args);
+    }
     // Where the time goes: the same 83-apple settled state stepped with contacts (as above)
     // against a contact-free copy (walls removed, apples spread apart, no gravity): the
     // difference is the contact part (neighbour checks + contact laws + events).
@@ -392,4 +396,55 @@ fn windows_ab(args: &[String]) {
             *contacts as f64 / periods as f64
         );
     }
+}
+
+/// The serial step's AVX2 clone against its baseline x86-64 code ([`World::set_avx2`]) on the
+/// 83-apple box: one settled world, cloned, the two clones stepped in alternating blocks of
+/// 1,000 steps (so that the machine's changes of speed fall on both alike), their CPU times
+/// compared and their final states checked bit for bit. `--avx2-steps N` sets the timed steps
+/// of each (default 200,000).
+fn avx2_ab(args: &[String]) {
+    if !fruitdem_sim::physics::world::cpu_has_avx2() {
+        println!(
+            "avx2: this CPU lacks {}, nothing to compare",
+            fruitdem_sim::physics::world::AVX2_FEATURES
+        );
+        return;
+    }
+    let timed: u64 = arg_value(args, "--avx2-steps").unwrap_or(200_000);
+    let s = scenario(83, 0.0);
+    let w = settled(World::new(&s, &initial_apples(&s).expect("fill")), 20_000);
+    let mut worlds = [false, true].map(|on| {
+        let mut w = w.clone();
+        w.parallel_min_apples = usize::MAX;
+        assert_eq!(w.set_avx2(on), on);
+        (w, 0.0f64)
+    });
+    let mut done = 0;
+    while done < timed {
+        let k = 1_000.min(timed - done);
+        for (w, cpu) in worlds.iter_mut() {
+            let c0 = cpu_s(false);
+            advance(w, k);
+            *cpu += cpu_s(false) - c0;
+        }
+        done += k;
+    }
+    let (a, b) = (&worlds[0].0, &worlds[1].0);
+    assert!(
+        a.pos == b.pos && a.vel == b.vel && a.omega == b.omega,
+        "the AVX2 clone changed the trajectory"
+    );
+    for ((w, cpu), name) in worlds.iter().zip(["baseline x86-64", "AVX2 clone"]) {
+        println!(
+            "83 apples, serial step, {name}: {timed} steps in {cpu:.3} s cpu, {:.3} us per \
+             step, {} open contacts",
+            cpu * 1e6 / timed as f64,
+            w.open_contact_count()
+        );
+    }
+    println!(
+        "83 apples, serial step: AVX2 / baseline cpu time {:.3} (final states bit-identical)",
+        worlds[1].1 / worlds[0].1
+    );
 }

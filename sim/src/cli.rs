@@ -194,6 +194,10 @@ struct RunArgs {
     /// slower below, see BENCHMARKS.md (d)). 0 = always. The results are the same either way.
     #[arg(long, value_name = "N")]
     parallel_min_apples: Option<u64>,
+    /// Run the serial step with the baseline x86-64 code even where the CPU has AVX2 (by default
+    /// its AVX2 clone is used there, ≈ 3 % faster). The results are the same bits either way.
+    #[arg(long)]
+    no_avx2: bool,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
@@ -253,6 +257,7 @@ impl RunArgs {
                 .map_or(defaults.parallel_min_apples, |n| {
                     usize::try_from(n).unwrap_or(usize::MAX)
                 }),
+            avx2: !self.no_avx2,
         }
     }
 }

@@ -61,6 +61,10 @@ pub struct RunOptions {
     /// Apple count from which that pass runs in parallel (see
     /// [`crate::physics::World::parallel_min_apples`]).
     pub parallel_min_apples: usize,
+    /// Use the AVX2 clone of the serial step where the CPU has it (default `true`; see
+    /// [`crate::physics::World::set_avx2`]; the same bits either way). The CLI flag
+    /// `--no-avx2` sets it to `false`.
+    pub avx2: bool,
 }
 
 impl Default for RunOptions {
@@ -68,6 +72,7 @@ impl Default for RunOptions {
         RunOptions {
             threads: None,
             parallel_min_apples: crate::physics::world::DEFAULT_PARALLEL_MIN_APPLES,
+            avx2: true,
         }
     }
 }
@@ -318,6 +323,7 @@ pub fn run_with_options(
     let apples = initial_apples(scenario)?;
     let mut world = World::new(scenario, &apples);
     world.parallel_min_apples = options.parallel_min_apples;
+    world.set_avx2(options.avx2);
     world
         .set_threads(options.threads)
         .map_err(|e| SimError::Setup(format!("cannot start {:?} threads: {e}", options.threads)))?;

@@ -103,6 +103,7 @@ fn run_in_pool(s: &Scenario, threads: usize) -> Vec<Vec<u8>> {
                 RunOptions {
                     threads: None,
                     parallel_min_apples: 0,
+                    ..RunOptions::default()
                 },
             )
         })
@@ -123,6 +124,7 @@ fn same_bytes_for_one_two_and_three_threads_and_the_serial_pass() {
             RunOptions {
                 threads: Some(1),
                 parallel_min_apples: usize::MAX,
+                ..RunOptions::default()
             },
         );
         // The run must exercise contacts, or the comparison proves nothing.
@@ -150,10 +152,44 @@ fn same_bytes_for_one_two_and_three_threads_and_the_serial_pass() {
             RunOptions {
                 threads: Some(2),
                 parallel_min_apples: 0,
+                ..RunOptions::default()
             },
         );
         assert_eq!(first_difference(&serial, &own), None, "{numbering:?}");
     }
+}
+
+/// The serial step's AVX2 clone (the default where the CPU has AVX2) gives the same bytes as
+/// its baseline x86-64 code: neither may fuse or reorder a floating-point operation. Mutation
+/// check (2026-12-16): `mul_add` in the AVX2 clone's kick only makes it fail.
+#[test]
+fn avx2_clone_gives_the_bytes_of_the_baseline_code() {
+    let s = scenario();
+    let options = |avx2| RunOptions {
+        threads: Some(1),
+        parallel_min_apples: usize::MAX,
+        avx2,
+    };
+    let baseline = run_bytes(&s, options(false));
+    let mut w = World::new(&s, &initial_apples(&s).unwrap());
+    let has = fruitdem_sim::physics::world::cpu_has_avx2();
+    assert_eq!(w.set_avx2(true), has, "set_avx2 follows the CPU");
+    assert!(!w.set_avx2(false) && !w.avx2());
+    if !has {
+        // Not silent: on such a CPU the clone never runs, so there is nothing to compare.
+        eprintln!(
+            "NOTE: this CPU lacks {}: the AVX2 clone is not exercised",
+            fruitdem_sim::physics::world::AVX2_FEATURES
+        );
+        return;
+    }
+    let avx2 = run_bytes(&s, options(true));
+    assert!(baseline.len() > 1000, "{} messages", baseline.len());
+    assert_eq!(
+        first_difference(&baseline, &avx2),
+        None,
+        "AVX2 clone differs"
+    );
 }
 
 /// The same world stepped serially all along and with the thread count switched every 1000

@@ -35,7 +35,14 @@
 //! apple order, so the messages and the trajectory are the same bytes for any number of
 //! threads and any chunk bounds (see [`World::set_threads`]). The chunk bounds follow the work
 //! (apples and open contacts) at each rebuild. Arrays that one phase writes per chunk and the
-//! next reads whole are split per chunk behind uncontended `RwLock`s, so there is no `unsafe`.
+//! next reads whole are split per chunk behind uncontended `RwLock`s, so there is no `unsafe` in
+//! them.
+//!
+//! CPU features: the serial step exists twice, as baseline x86-64 code and as a clone compiled
+//! for [`AVX2_FEATURES`] (≈ 3 % faster on the 83-apple box; BENCHMARKS.md (d) Session 7); the
+//! world uses the clone when the CPU has the features ([`World::set_avx2`]). Both round every
+//! operation alike, so they give the same bits. The two calls into the clone are the only
+//! `unsafe` code here; their safety is the CPU check.
 use super::drive::{BoxPose, Drive};
 use super::events::{ContactStats, Hysteresis, PeakSample, PeakTracker};
 use super::grid::NeighbourList;
@@ -54,6 +61,30 @@ pub const RENORMALISE_EVERY: u64 = 16;
 
 /// Empty slot marker.
 const NONE: u32 = u32::MAX;
+
+/// The x86-64 features of the serial step's second clone ([`World::set_avx2`]): AVX2 (which
+/// implies AVX and SSE4.2 and below: three-operand instructions, 256-bit registers), BMI1/2,
+/// LZCNT and POPCNT, i.e. x86-64-v3 without FMA. FMA is left out on purpose: Rust never fuses a
+/// multiply and an add on its own, and leaving the feature out rules it out altogether, so both
+/// clones round every operation alike and give the same bits (`sim/tests/parallel.rs` compares
+/// them). The `target_feature` attribute of the clones repeats this list.
+pub const AVX2_FEATURES: &str = "avx2,bmi1,bmi2,lzcnt,popcnt";
+
+/// Whether this CPU has every feature of [`AVX2_FEATURES`].
+pub fn cpu_has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+            && std::is_x86_feature_detected!("bmi1")
+            && std::is_x86_feature_detected!("bmi2")
+            && std::is_x86_feature_detected!("lzcnt")
+            && std::is_x86_feature_detected!("popcnt")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
 
 /// Default of [`World::parallel_min_apples`]: boxes with fewer apples step on the calling
 /// thread **(ours, from the step bench on the idle 2-core development machine, 2026-12-14,
@@ -352,6 +383,9 @@ pub struct World {
     pub parallel_min_apples: usize,
     /// Thread count asked for by [`World::set_threads`] (`None`: that of the current pool).
     pool_threads: Option<usize>,
+    /// Whether the serial step runs its AVX2 clone (see [`World::set_avx2`]); only ever true on
+    /// a CPU that has [`AVX2_FEATURES`].
+    avx2: bool,
     /// Thread pool of the parallel pass, the world's own.
     pool: PoolCell,
     active: Vec<Active>,
@@ -702,6 +736,7 @@ impl World {
             parallel_min_apples: DEFAULT_PARALLEL_MIN_APPLES,
             pool_threads: None,
             pool: PoolCell(None),
+            avx2: cpu_has_avx2(),
             active: Vec::new(),
             staged: Vec::new(),
             ke_of: Vec::new(),
@@ -793,6 +828,24 @@ impl World {
         self.pool_threads.unwrap_or_else(rayon::current_num_threads)
     }
 
+    /// Run the serial step's hot loops (integration, detection, contact laws) compiled for
+    /// [`AVX2_FEATURES`] (`true`, the default on a CPU that has them) or for the baseline x86-64
+    /// of the build (`false`). Results are the same bits either way. The AVX2 clone is faster:
+    /// a median 0.966 of the baseline's CPU time on the 83-apple box in interleaved runs
+    /// (BENCHMARKS.md (d) Session 7), like the −2.9 % of a whole-program x86-64-v3 build in
+    /// Session 4. Returns whether the clone is now used: never on a CPU without the features
+    /// or off x86-64. The parallel step always uses the baseline code (clones of it were
+    /// tried: no gain in the bulk bin, Session 7).
+    pub fn set_avx2(&mut self, on: bool) -> bool {
+        self.avx2 = on && cpu_has_avx2();
+        self.avx2
+    }
+
+    /// Whether the serial step uses its AVX2 clone ([`World::set_avx2`]).
+    pub fn avx2(&self) -> bool {
+        self.avx2
+    }
+
     /// The world's pool, built with [`World::threads`] − 1 threads if there is none yet (a
     /// clone of a world has none). `None` if it cannot be built (the step then runs serially).
     fn ensure_pool(&mut self) -> Option<std::sync::Arc<rayon::ThreadPool>> {
@@ -880,6 +933,36 @@ impl World {
         if self.chunks.len() != 1 {
             self.repartition(1);
         }
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is true only on a CPU with every feature the clone is compiled
+            // for (`World::new` and `World::set_avx2` set it from `cpu_has_avx2`).
+            return unsafe { self.serial_step_avx2(&kd) };
+        }
+        self.serial_step_baseline(&kd)
+    }
+
+    /// The serial step compiled for the baseline target.
+    #[inline(never)]
+    fn serial_step_baseline(&mut self, kd: &KickDrift) -> Result<(), Instability> {
+        self.serial_step::<false>(kd)
+    }
+
+    /// The serial step compiled for [`AVX2_FEATURES`] (same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,bmi1,bmi2,lzcnt,popcnt")]
+    #[inline(never)]
+    fn serial_step_avx2(&mut self, kd: &KickDrift) -> Result<(), Instability> {
+        self.serial_step::<true>(kd)
+    }
+
+    /// The serial step after the drive and the step constants (`kd`) are set; `AVX2`: whether
+    /// it is inlined into [`World::serial_step_avx2`] (and calls the AVX2 clones of the
+    /// detection and the laws).
+    #[inline(always)]
+    fn serial_step<const AVX2: bool>(&mut self, kd: &KickDrift) -> Result<(), Instability> {
+        let n = self.pos.len();
+        let hdt = kd.hdt;
         // Half kick + drift; predicted velocities; force reset (one pass over the apples).
         // Every array has `n` entries; slicing them to `n` first lets the compiler drop the
         // bounds checks of the loop.
@@ -913,7 +996,7 @@ impl World {
         if moved || self.need_rebuild {
             self.rebuild_neighbours(None);
         }
-        let res = self.contact_pass();
+        let res = self.contact_pass::<AVX2>();
         // Second half kick.
         let mut ke = 0.0;
         let mut pos_sum = 0.0;
@@ -1085,12 +1168,25 @@ impl World {
     /// 3. accumulation (serial, walk order): forces and torques are added to the apples in the
     ///    same order whatever the thread count, and peak events are slotted in where the serial
     ///    walk would have emitted them.
-    fn contact_pass(&mut self) -> Result<(), Instability> {
+    #[inline(always)]
+    fn contact_pass<const AVX2: bool>(&mut self) -> Result<(), Instability> {
         let mut slab = std::mem::take(&mut self.chunks[0].slab);
         let mut active = std::mem::take(&mut self.active);
         let e0 = self.events.len();
-        self.detect(&mut slab, &mut active);
-        let res = self.laws(&mut slab, &active, e0);
+        let res = if AVX2 {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `AVX2` is true only inside `serial_step_avx2`, which runs only on a CPU
+            // with the features of these clones.
+            unsafe {
+                self.detect_avx2(&mut slab, &mut active);
+                self.laws_avx2(&mut slab, &active, e0)
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            unreachable!("the AVX2 clone exists only on x86-64")
+        } else {
+            self.detect(&mut slab, &mut active);
+            self.laws(&mut slab, &active, e0)
+        };
         self.active = active;
         self.chunks[0].slab = slab;
         res
@@ -1099,9 +1195,23 @@ impl World {
     /// Part 1 of [`World::contact_pass`]: detection in walk order into `active`.
     /// Kept out of line like [`World::laws`]: fewer register spills in each loop (−4 %
     /// instructions) and a profile that shows the parts apart.
-    #[allow(clippy::needless_range_loop)] // indices address parallel arrays while self mutates
     #[inline(never)]
     fn detect(&mut self, slab: &mut Vec<Contact>, active: &mut Vec<Active>) {
+        self.detect_body(slab, active);
+    }
+
+    /// [`World::detect`] compiled for [`AVX2_FEATURES`] (LLVM inlines it into
+    /// [`World::serial_step_avx2`] all the same; BENCHMARKS.md (d) Session 7).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,bmi1,bmi2,lzcnt,popcnt")]
+    #[inline(never)]
+    fn detect_avx2(&mut self, slab: &mut Vec<Contact>, active: &mut Vec<Active>) {
+        self.detect_body(slab, active);
+    }
+
+    #[allow(clippy::needless_range_loop)] // indices address parallel arrays while self mutates
+    #[inline(always)]
+    fn detect_body(&mut self, slab: &mut Vec<Contact>, active: &mut Vec<Active>) {
         let mut wall_slot = std::mem::take(&mut self.wall_slot);
         let mut pair_slot = std::mem::take(&mut self.pair_slot);
         // The arrays the walk only reads are moved out of `self` for it, so that the `&mut self`
@@ -1195,6 +1305,29 @@ impl World {
     /// number of events before this step's Begin/End events).
     #[inline(never)]
     fn laws(
+        &mut self,
+        slab: &mut [Contact],
+        active: &[Active],
+        e0: usize,
+    ) -> Result<(), Instability> {
+        self.laws_body(slab, active, e0)
+    }
+
+    /// [`World::laws`] compiled for [`AVX2_FEATURES`].
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,bmi1,bmi2,lzcnt,popcnt")]
+    #[inline(never)]
+    fn laws_avx2(
+        &mut self,
+        slab: &mut [Contact],
+        active: &[Active],
+        e0: usize,
+    ) -> Result<(), Instability> {
+        self.laws_body(slab, active, e0)
+    }
+
+    #[inline(always)]
+    fn laws_body(
         &mut self,
         slab: &mut [Contact],
         active: &[Active],
