@@ -86,6 +86,30 @@ pub fn cpu_has_avx2() -> bool {
     }
 }
 
+/// `fn base / clone(&mut self, args) -> R = body`: the method `base`, the baseline code of
+/// `body` kept out of line, and on x86-64 `clone`, the same body compiled for
+/// [`AVX2_FEATURES`] (to be called only where the CPU has them).
+macro_rules! with_avx2_clone {
+    ($(#[$m:meta])* fn $base:ident / $clone:ident(&mut self, $($a:ident: $t:ty),* $(,)?)
+        $(-> $r:ty)? = $body:ident) => {
+        $(#[$m])*
+        #[inline(never)]
+        fn $base(&mut self, $($a: $t),*) $(-> $r)? {
+            self.$body($($a),*)
+        }
+
+        #[doc = concat!("[`World::", stringify!($base), "`] compiled for [`AVX2_FEATURES`] \
+            (LLVM inlines it into [`World::serial_step_avx2`] all the same; BENCHMARKS.md (d) \
+            Session 7).")]
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,bmi1,bmi2,lzcnt,popcnt")]
+        #[inline(never)]
+        fn $clone(&mut self, $($a: $t),*) $(-> $r)? {
+            self.$body($($a),*)
+        }
+    };
+}
+
 /// Default of [`World::parallel_min_apples`]: boxes with fewer apples step on the calling
 /// thread **(ours, from the step bench on the idle 2-core development machine, 2026-12-14,
 /// parallel step of commit ed789c6, 2 threads against 1: 250 apples 0.367 vs 0.260 s (slower),
@@ -1192,21 +1216,12 @@ impl World {
         res
     }
 
-    /// Part 1 of [`World::contact_pass`]: detection in walk order into `active`.
-    /// Kept out of line like [`World::laws`]: fewer register spills in each loop (−4 %
-    /// instructions) and a profile that shows the parts apart.
-    #[inline(never)]
-    fn detect(&mut self, slab: &mut Vec<Contact>, active: &mut Vec<Active>) {
-        self.detect_body(slab, active);
-    }
-
-    /// [`World::detect`] compiled for [`AVX2_FEATURES`] (LLVM inlines it into
-    /// [`World::serial_step_avx2`] all the same; BENCHMARKS.md (d) Session 7).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,bmi1,bmi2,lzcnt,popcnt")]
-    #[inline(never)]
-    fn detect_avx2(&mut self, slab: &mut Vec<Contact>, active: &mut Vec<Active>) {
-        self.detect_body(slab, active);
+    with_avx2_clone! {
+        /// Part 1 of [`World::contact_pass`]: detection in walk order into `active`.
+        /// Kept out of line like [`World::laws`]: fewer register spills in each loop (−4 %
+        /// instructions) and a profile that shows the parts apart.
+        fn detect / detect_avx2(&mut self, slab: &mut Vec<Contact>, active: &mut Vec<Active>)
+            = detect_body
     }
 
     #[allow(clippy::needless_range_loop)] // indices address parallel arrays while self mutates
@@ -1301,29 +1316,11 @@ impl World {
         self.wall_mask = wall_mask;
     }
 
-    /// Parts 2 and 3 of [`World::contact_pass`] over this step's `active` contacts (`e0`: the
-    /// number of events before this step's Begin/End events).
-    #[inline(never)]
-    fn laws(
-        &mut self,
-        slab: &mut [Contact],
-        active: &[Active],
-        e0: usize,
-    ) -> Result<(), Instability> {
-        self.laws_body(slab, active, e0)
-    }
-
-    /// [`World::laws`] compiled for [`AVX2_FEATURES`].
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,bmi1,bmi2,lzcnt,popcnt")]
-    #[inline(never)]
-    fn laws_avx2(
-        &mut self,
-        slab: &mut [Contact],
-        active: &[Active],
-        e0: usize,
-    ) -> Result<(), Instability> {
-        self.laws_body(slab, active, e0)
+    with_avx2_clone! {
+        /// Parts 2 and 3 of [`World::contact_pass`] over this step's `active` contacts (`e0`: the
+        /// number of events before this step's Begin/End events).
+        fn laws / laws_avx2(&mut self, slab: &mut [Contact], active: &[Active], e0: usize)
+            -> Result<(), Instability> = laws_body
     }
 
     #[inline(always)]
