@@ -195,7 +195,8 @@ struct RunArgs {
     #[arg(long, value_name = "N")]
     parallel_min_apples: Option<u64>,
     /// Run the serial step with the baseline x86-64 code even where the CPU has AVX2 (by default
-    /// its AVX2 clone is used there, ≈ 3 % faster). The results are the same bits either way.
+    /// its AVX2 clones are used there: 6–9 % less CPU time on signal3). The results are the
+    /// same bits either way.
     #[arg(long)]
     no_avx2: bool,
     /// Print nothing but errors.

@@ -161,7 +161,8 @@ fn same_bytes_for_one_two_and_three_threads_and_the_serial_pass() {
 
 /// The serial step's AVX2 clone (the default where the CPU has AVX2) gives the same bytes as
 /// its baseline x86-64 code: neither may fuse or reorder a floating-point operation. Mutation
-/// check (2026-12-16): `mul_add` in the AVX2 clone's kick only makes it fail.
+/// checks (2026-12-16): a fused `mul_add` in the clone's second half kick only, or a one-ulp
+/// change of one velocity after it when the clone runs, makes it fail.
 #[test]
 fn avx2_clone_gives_the_bytes_of_the_baseline_code() {
     let s = scenario();

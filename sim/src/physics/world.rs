@@ -38,11 +38,12 @@
 //! next reads whole are split per chunk behind uncontended `RwLock`s, so there is no `unsafe` in
 //! them.
 //!
-//! CPU features: the serial step exists twice, as baseline x86-64 code and as a clone compiled
-//! for [`AVX2_FEATURES`] (≈ 3 % faster on the 83-apple box; BENCHMARKS.md (d) Session 7); the
-//! world uses the clone when the CPU has the features ([`World::set_avx2`]). Both round every
-//! operation alike, so they give the same bits. The two calls into the clone are the only
-//! `unsafe` code here; their safety is the CPU check.
+//! CPU features: the four parts of the serial step (kick and drift, detection, contact laws,
+//! second kick) exist twice, as baseline x86-64 code and as clones compiled for
+//! [`AVX2_FEATURES`] (faster on the 83-apple box; BENCHMARKS.md (d) Session 7); the world uses
+//! the clones when the CPU has the features ([`World::set_avx2`]). Both round every operation
+//! alike, so they give the same bits. The call into a clone (one `unsafe` block, in
+//! `avx2_or_base!`) is the only `unsafe` code here; its safety is the CPU check.
 use super::drive::{BoxPose, Drive};
 use super::events::{ContactStats, Hysteresis, PeakSample, PeakTracker};
 use super::grid::NeighbourList;
@@ -99,8 +100,7 @@ macro_rules! with_avx2_clone {
         }
 
         #[doc = concat!("[`World::", stringify!($base), "`] compiled for [`AVX2_FEATURES`] \
-            (LLVM inlines it into [`World::serial_step_avx2`] all the same; BENCHMARKS.md (d) \
-            Session 7).")]
+            (same bits).")]
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx2,bmi1,bmi2,lzcnt,popcnt")]
         #[inline(never)]
@@ -108,6 +108,27 @@ macro_rules! with_avx2_clone {
             self.$body($($a),*)
         }
     };
+}
+
+/// `avx2_or_base!(self.base / clone(args))`: the AVX2 clone if [`World::avx2`] is set, else the
+/// baseline code (see [`with_avx2_clone`]).
+macro_rules! avx2_or_base {
+    ($w:ident . $base:ident / $clone:ident ($($arg:expr),* $(,)?)) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            if $w.avx2 {
+                // SAFETY: `avx2` is true only on a CPU with every feature of the clone
+                // (`World::new` and `World::set_avx2` set it from `cpu_has_avx2`).
+                unsafe { $w.$clone($($arg),*) }
+            } else {
+                $w.$base($($arg),*)
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            $w.$base($($arg),*)
+        }
+    }};
 }
 
 /// Default of [`World::parallel_min_apples`]: boxes with fewer apples step on the calling
@@ -852,14 +873,13 @@ impl World {
         self.pool_threads.unwrap_or_else(rayon::current_num_threads)
     }
 
-    /// Run the serial step's hot loops (integration, detection, contact laws) compiled for
-    /// [`AVX2_FEATURES`] (`true`, the default on a CPU that has them) or for the baseline x86-64
-    /// of the build (`false`). Results are the same bits either way. The AVX2 clone is faster:
-    /// a median 0.966 of the baseline's CPU time on the 83-apple box in interleaved runs
-    /// (BENCHMARKS.md (d) Session 7), like the −2.9 % of a whole-program x86-64-v3 build in
-    /// Session 4. Returns whether the clone is now used: never on a CPU without the features
-    /// or off x86-64. The parallel step always uses the baseline code (clones of it were
-    /// tried: no gain in the bulk bin, Session 7).
+    /// Run the serial step's four parts (kick and drift, detection, contact laws, second kick)
+    /// compiled for [`AVX2_FEATURES`] (`true`, the default on a CPU that has them) or for the
+    /// baseline x86-64 of the build (`false`). Results are the same bits either way. The clones
+    /// are faster: 0.91–0.94 of the baseline's CPU time on the 83-apple box in interleaved
+    /// runs, −17 % instructions (BENCHMARKS.md (d) Session 7). Returns whether the clones are
+    /// now used: never on a CPU without the features or off x86-64. The parallel step always
+    /// uses the baseline code (clones of it were tried: no gain in the bulk bin, Session 7).
     pub fn set_avx2(&mut self, on: bool) -> bool {
         self.avx2 = on && cpu_has_avx2();
         self.avx2
@@ -957,40 +977,31 @@ impl World {
         if self.chunks.len() != 1 {
             self.repartition(1);
         }
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: `avx2` is true only on a CPU with every feature the clone is compiled
-            // for (`World::new` and `World::set_avx2` set it from `cpu_has_avx2`).
-            return unsafe { self.serial_step_avx2(&kd) };
+        // Each of the four parts runs as baseline code or as its AVX2 clone; all are called
+        // from here, out of line, so that the clones cannot be inlined into each other.
+        let moved = avx2_or_base!(self.kick_drift / kick_drift_avx2(&kd));
+        if moved || self.need_rebuild {
+            self.rebuild_neighbours(None);
         }
-        self.serial_step_baseline(&kd)
+        let res = self.contact_pass();
+        let (ke, pos_sum) = avx2_or_base!(self.second_kick / second_kick_avx2(hdt));
+        self.kinetic_energy = Some(0.5 * ke);
+        self.finish_step(ke, pos_sum, res)
     }
 
-    /// The serial step compiled for the baseline target.
-    #[inline(never)]
-    fn serial_step_baseline(&mut self, kd: &KickDrift) -> Result<(), Instability> {
-        self.serial_step::<false>(kd)
+    with_avx2_clone! {
+        /// Half kick + drift of every apple; predicted velocities; force reset. Returns whether
+        /// an apple moved more than half the skin since the last rebuild.
+        fn kick_drift / kick_drift_avx2(&mut self, kd: &KickDrift) -> bool = kick_drift_body
     }
 
-    /// The serial step compiled for [`AVX2_FEATURES`] (same bits).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,bmi1,bmi2,lzcnt,popcnt")]
-    #[inline(never)]
-    fn serial_step_avx2(&mut self, kd: &KickDrift) -> Result<(), Instability> {
-        self.serial_step::<true>(kd)
-    }
-
-    /// The serial step after the drive and the step constants (`kd`) are set; `AVX2`: whether
-    /// it is inlined into [`World::serial_step_avx2`] (and calls the AVX2 clones of the
-    /// detection and the laws).
     #[inline(always)]
-    fn serial_step<const AVX2: bool>(&mut self, kd: &KickDrift) -> Result<(), Instability> {
+    fn kick_drift_body(&mut self, kd: &KickDrift) -> bool {
         let n = self.pos.len();
-        let hdt = kd.hdt;
         // Half kick + drift; predicted velocities; force reset (one pass over the apples).
         // Every array has `n` entries; slicing them to `n` first lets the compiler drop the
         // bounds checks of the loop.
-        let moved = {
+        {
             let (force, torque) = (&mut self.force[..n], &mut self.torque[..n]);
             let (vel, omega) = (&mut self.vel[..n], &mut self.omega[..n]);
             let (pos, quat) = (&mut self.pos[..n], &mut self.quat[..n]);
@@ -1016,12 +1027,18 @@ impl World {
                 }
                 moved
             }
-        };
-        if moved || self.need_rebuild {
-            self.rebuild_neighbours(None);
         }
-        let res = self.contact_pass::<AVX2>();
-        // Second half kick.
+    }
+
+    with_avx2_clone! {
+        /// Second half kick of every apple. Returns the sum of m·v² + I·ω² (in apple order) and
+        /// of the position components, for the finiteness test.
+        fn second_kick / second_kick_avx2(&mut self, hdt: f64) -> (f64, f64) = second_kick_body
+    }
+
+    #[inline(always)]
+    fn second_kick_body(&mut self, hdt: f64) -> (f64, f64) {
+        let n = self.pos.len();
         let mut ke = 0.0;
         let mut pos_sum = 0.0;
         {
@@ -1047,8 +1064,7 @@ impl World {
                 }
             }
         }
-        self.kinetic_energy = Some(0.5 * ke);
-        self.finish_step(ke, pos_sum, res)
+        (ke, pos_sum)
     }
 
     /// End of a step: the contact pass's error, finiteness (`ke` is any sum of the apples'
@@ -1192,25 +1208,12 @@ impl World {
     /// 3. accumulation (serial, walk order): forces and torques are added to the apples in the
     ///    same order whatever the thread count, and peak events are slotted in where the serial
     ///    walk would have emitted them.
-    #[inline(always)]
-    fn contact_pass<const AVX2: bool>(&mut self) -> Result<(), Instability> {
+    fn contact_pass(&mut self) -> Result<(), Instability> {
         let mut slab = std::mem::take(&mut self.chunks[0].slab);
         let mut active = std::mem::take(&mut self.active);
         let e0 = self.events.len();
-        let res = if AVX2 {
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: `AVX2` is true only inside `serial_step_avx2`, which runs only on a CPU
-            // with the features of these clones.
-            unsafe {
-                self.detect_avx2(&mut slab, &mut active);
-                self.laws_avx2(&mut slab, &active, e0)
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            unreachable!("the AVX2 clone exists only on x86-64")
-        } else {
-            self.detect(&mut slab, &mut active);
-            self.laws(&mut slab, &active, e0)
-        };
+        avx2_or_base!(self.detect / detect_avx2(&mut slab, &mut active));
+        let res = avx2_or_base!(self.laws / laws_avx2(&mut slab, &active, e0));
         self.active = active;
         self.chunks[0].slab = slab;
         res
