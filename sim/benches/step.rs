@@ -14,7 +14,7 @@
 //! [`windows_ab`]). `--avx2` times the serial step's AVX2 clone against its baseline code on the
 //! 83-apple box, interleaved (see [`avx2_ab`]).
 use fruitdem_sim::physics::World;
-use fruitdem_sim::run::{initial_apples, run, RunControl};
+use fruitdem_sim::run::{initial_apples, run, RunControl, SettleCriterion};
 use fruitdem_sim::scenario::preset;
 use fruitdem_sim::scenario::*;
 use fruitdem_sim::sink::NullSink;
@@ -86,15 +86,9 @@ fn scenario(count: u32, duration_s: f64) -> Scenario {
 
 /// Settle `settle_steps` with the box at rest, start the drive and step through its 1 s ramp.
 fn settled(mut w: World, settle_steps: u64) -> World {
-    for _ in 0..settle_steps {
-        w.step().expect("stable");
-        w.events.clear();
-    }
+    advance(&mut w, settle_steps);
     w.drive.start_s = w.time_s;
-    for _ in 0..10_000 {
-        w.step().expect("stable");
-        w.events.clear();
-    }
+    advance(&mut w, 10_000);
     w
 }
 
@@ -109,10 +103,7 @@ fn time_steps(w: &mut World, n: u32, threads: usize, timed: u64) -> f64 {
     // the first chunk of apples (2026-12-14: with the pool broadcasting to all step threads,
     // stepping from outside took 0.61–0.67 s wall for the bulk bin's 4000 steps against
     // 0.71–0.72 s from inside the pool).
-    for _ in 0..timed {
-        w.step().expect("stable");
-        w.events.clear();
-    }
+    advance(w, timed);
     let wall = t.elapsed().as_secs_f64();
     let cpu = cpu_s(true) - c0;
     let steps_per_s = timed as f64 / if threads == 1 { cpu } else { wall }.max(1e-12);
@@ -261,63 +252,72 @@ fn main() {
 /// timed steps of each (default 10,000).
 fn numbering_ab(args: &[String]) {
     let timed: u64 = arg_value(args, "--numbering-steps").unwrap_or(10_000);
-    let block = 250u64;
-    let mut worlds = Vec::new();
-    for numbering in [Numbering::Layers, Numbering::Columns] {
+    let numberings = [Numbering::Layers, Numbering::Columns];
+    let mut worlds = numberings.map(|numbering| {
         let mut s = preset("bulk_bin").expect("bulk_bin preset");
         s.apples.random.as_mut().expect("random fill").numbering = numbering;
         let apples = initial_apples(&s).expect("fill");
         let mut w = World::new(&s, &apples);
         w.set_threads(Some(2)).expect("pool");
         w.parallel_min_apples = 0;
-        worlds.push((numbering, settled(w, 20_000), 0.0f64, 0u64));
-    }
-    let mut done = 0;
-    while done < timed {
-        let k = block.min(timed - done);
-        for (_, w, wall, rebuilds) in worlds.iter_mut() {
-            let r0 = w.rebuilds;
-            let t = Instant::now();
-            for _ in 0..k {
-                w.step().expect("stable");
-                w.events.clear();
-            }
-            *wall += t.elapsed().as_secs_f64();
-            *rebuilds += w.rebuilds - r0;
-        }
-        done += k;
-    }
-    for (numbering, w, wall, rebuilds) in &worlds {
+        settled(w, 20_000)
+    });
+    let r0 = worlds.each_ref().map(|w| w.rebuilds);
+    let walls = interleave(&mut worlds, 250, timed, wall_clock(), |_, _| {});
+    for (k, w) in worlds.iter().enumerate() {
         println!(
-            "bulk_bin numbered by {numbering:?}, 2 threads: {timed} steps in {wall:.2} s wall, \
-             {:.0} steps/s -> {:.0} s per 10 simulated minutes; {} open contacts, {rebuilds} rebuilds",
-            timed as f64 / wall,
-            6.0e6 * wall / timed as f64,
-            w.open_contact_count()
+            "bulk_bin numbered by {:?}, 2 threads: {timed} steps in {:.2} s wall, {:.0} steps/s \
+             -> {:.0} s per 10 simulated minutes; {} open contacts, {} rebuilds",
+            numberings[k],
+            walls[k],
+            timed as f64 / walls[k],
+            6.0e6 * walls[k] / timed as f64,
+            w.open_contact_count(),
+            w.rebuilds - r0[k]
         );
     }
-    let (a, b) = (worlds[0].2, worlds[1].2);
-    println!("columns / layers wall time: {:.3}", b / a);
+    println!("columns / layers wall time: {:.3}", walls[1] / walls[0]);
 }
 
-/// Settle as `run::run` does: until the kinetic energy has stayed below the scenario's
-/// threshold for `still_for_s` (not before `min_time_s`, at most `max_time_s`); then start the
-/// drive. Returns the world at the drive's start.
-fn settled_like_run(mut w: World, s: &Scenario) -> World {
-    let st = &s.time.settling;
-    let dt = s.time.dt_s;
-    let threshold_j = st.kinetic_energy_per_apple_j * w.len() as f64;
-    let mut still_s = 0.0;
-    loop {
-        w.step().expect("stable");
-        w.events.clear();
-        if w.kinetic_energy_j() < threshold_j {
-            still_s += dt;
-        } else {
-            still_s = 0.0;
+/// Step `worlds` in alternating blocks of `block` steps (the last block shorter) until each
+/// has taken `total`, so that a change in the machine's speed during the measurement (a shared
+/// machine) falls on all alike; `after_block(k, world)` is called after each block of world
+/// `k`. Returns the time of each world's blocks on `clock` (s).
+fn interleave(
+    worlds: &mut [World],
+    block: u64,
+    total: u64,
+    clock: impl Fn() -> f64,
+    mut after_block: impl FnMut(usize, &World),
+) -> Vec<f64> {
+    let mut times = vec![0.0; worlds.len()];
+    let mut done = 0;
+    while done < total {
+        let steps = block.min(total - done);
+        for (k, w) in worlds.iter_mut().enumerate() {
+            let t0 = clock();
+            advance(w, steps);
+            times[k] += clock() - t0;
+            after_block(k, w);
         }
-        let settled = w.time_s >= st.min_time_s && still_s >= st.still_for_s - 0.5 * dt;
-        if settled || w.time_s >= st.max_time_s - 0.5 * dt {
+        done += steps;
+    }
+    times
+}
+
+/// A wall clock for [`interleave`]: seconds since its creation.
+fn wall_clock() -> impl Fn() -> f64 {
+    let t0 = Instant::now();
+    move || t0.elapsed().as_secs_f64()
+}
+
+/// Settle as `run::run` does ([`SettleCriterion`]), then start the drive. Returns the world at
+/// the drive's start.
+fn settled_like_run(mut w: World, s: &Scenario) -> World {
+    let mut criterion = SettleCriterion::new(&s.time.settling, s.time.dt_s, w.len());
+    loop {
+        advance(&mut w, 1);
+        if criterion.after_step(&w).is_some() {
             break;
         }
     }
@@ -358,42 +358,34 @@ fn windows_ab(args: &[String]) {
     let mut cli = settled_like_run(fresh(), &s);
     let cli_settled_s = cli.drive.start_s;
     advance(&mut cli, 30_000);
-    let mut worlds = [
-        (
-            "(a) bench: 2 s settling, from 1 s after the drive start",
-            bench,
-        ),
-        ("(b) 2 s settling, from 3 s after the drive start", later),
-        (
-            "(c) settled as run() does, from 3 s after the drive start",
-            cli,
-        ),
-    ]
-    .map(|(what, w)| (what, w, 0.0f64, 0u64, 0u64));
-    for _ in 0..periods {
-        for (_, w, wall, rebuilds, contacts) in worlds.iter_mut() {
-            let r0 = w.rebuilds;
-            let t = Instant::now();
-            for _ in 0..period {
-                w.step().expect("stable");
-                w.events.clear();
-            }
-            *wall += t.elapsed().as_secs_f64();
-            *rebuilds += w.rebuilds - r0;
-            *contacts += w.open_contact_count() as u64;
-        }
-    }
+    let whats = [
+        "(a) bench: 2 s settling, from 1 s after the drive start",
+        "(b) 2 s settling, from 3 s after the drive start",
+        "(c) settled as run() does, from 3 s after the drive start",
+    ];
+    let mut worlds = [bench, later, cli];
+    let r0 = worlds.each_ref().map(|w| w.rebuilds);
+    let mut contacts = [0u64; 3];
+    let walls = interleave(
+        &mut worlds,
+        period,
+        periods * period,
+        wall_clock(),
+        |k, w| contacts[k] += w.open_contact_count() as u64,
+    );
     println!(
         "run() settled the bin in {cli_settled_s:.3} s; {periods} periods of {period} steps each:"
     );
-    let base = worlds[0].2;
-    for (what, _, wall, rebuilds, contacts) in &worlds {
+    for (k, w) in worlds.iter().enumerate() {
         println!(
-            "{what}: {wall:.2} s wall ({:.3} of (a)), {:.0} s per 10 simulated minutes, \
-             {rebuilds} rebuilds, {:.0} open contacts at the period ends on average",
-            wall / base,
-            6.0e6 * wall / (periods * period) as f64,
-            *contacts as f64 / periods as f64
+            "{}: {:.2} s wall ({:.3} of (a)), {:.0} s per 10 simulated minutes, \
+             {} rebuilds, {:.0} open contacts at the period ends on average",
+            whats[k],
+            walls[k],
+            walls[k] / walls[0],
+            6.0e6 * walls[k] / (periods * period) as f64,
+            w.rebuilds - r0[k],
+            contacts[k] as f64 / periods as f64
         );
     }
 }
@@ -418,24 +410,19 @@ fn avx2_ab(args: &[String]) {
         let mut w = w.clone();
         w.parallel_min_apples = usize::MAX;
         assert_eq!(w.set_avx2(on), on);
-        (w, 0.0f64)
+        w
     });
-    let mut done = 0;
-    while done < timed {
-        let k = 1_000.min(timed - done);
-        for (w, cpu) in worlds.iter_mut() {
-            let c0 = cpu_s(false);
-            advance(w, k);
-            *cpu += cpu_s(false) - c0;
-        }
-        done += k;
-    }
-    let (a, b) = (&worlds[0].0, &worlds[1].0);
+    let cpus = interleave(&mut worlds, 1_000, timed, || cpu_s(false), |_, _| {});
+    let [a, b] = &worlds;
     assert!(
         a.pos == b.pos && a.vel == b.vel && a.omega == b.omega,
         "the AVX2 clone changed the trajectory"
     );
-    for ((w, cpu), name) in worlds.iter().zip(["baseline x86-64", "AVX2 clone"]) {
+    for ((w, cpu), name) in worlds
+        .iter()
+        .zip(cpus.iter())
+        .zip(["baseline x86-64", "AVX2 clone"])
+    {
         println!(
             "83 apples, serial step, {name}: {timed} steps in {cpu:.3} s cpu, {:.3} us per \
              step, {} open contacts",
@@ -445,6 +432,6 @@ fn avx2_ab(args: &[String]) {
     }
     println!(
         "83 apples, serial step: AVX2 / baseline cpu time {:.3} (final states bit-identical)",
-        worlds[1].1 / worlds[0].1
+        cpus[1] / cpus[0]
     );
 }

@@ -23,7 +23,7 @@
 //! runs; the real wall time is in [`RunReport::wall_time_s`].
 use crate::physics::fill;
 use crate::physics::world::{wall_to_proto, World};
-use crate::scenario::{DriveConfig, Scenario, SideMode};
+use crate::scenario::{DriveConfig, Scenario, SettlingConfig, SideMode};
 use crate::sink::{EventSink, LogMessage, SinkError};
 use fruitdem_schemas::v1;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -374,9 +374,8 @@ pub fn run_with_options(
 
     // Settling.
     world.settling = settle;
-    let mut still_s = 0.0;
+    let mut settling = SettleCriterion::new(st, dt, world.len());
     let mut shaking_start: Option<f64> = None;
-    let threshold_j = st.kinetic_energy_per_apple_j * world.len().max(1) as f64;
     let mut phase_steps_left = shaking_steps;
     if !settle {
         shaking_start = Some(0.0);
@@ -421,15 +420,8 @@ pub fn run_with_options(
             }
         }
         if shaking_start.is_none() {
-            if world.kinetic_energy_j() < threshold_j {
-                still_s += dt;
-            } else {
-                still_s = 0.0;
-            }
-            let settled = world.time_s >= st.min_time_s && still_s >= st.still_for_s - 0.5 * dt;
-            let timed_out = world.time_s >= st.max_time_s - 0.5 * dt;
-            if settled || timed_out {
-                report.settling_timed_out = !settled;
+            if let Some(end) = settling.after_step(&world) {
+                report.settling_timed_out = end == SettleEnd::TimedOut;
                 shaking_start = Some(world.time_s);
                 start_shaking(&mut world, scenario, sink)?;
             }
@@ -465,6 +457,55 @@ pub fn run_with_options(
     match failure {
         Some(e) => Err(e),
         None => Ok(report),
+    }
+}
+
+/// How settling ended (see [`SettleCriterion::after_step`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SettleEnd {
+    /// The stillness criterion was met.
+    Settled,
+    /// `max_time_s` was reached without it.
+    TimedOut,
+}
+
+/// The settling criterion of [`run`] (module docs, phase 2): fed the world after every settling
+/// step, it says when settling ends. Public so that benchmarks settle a world exactly as a run
+/// does.
+#[derive(Debug, Clone)]
+pub struct SettleCriterion {
+    config: SettlingConfig,
+    dt_s: f64,
+    threshold_j: f64,
+    still_s: f64,
+}
+
+impl SettleCriterion {
+    /// The criterion of `config` for `apples` apples stepped at `dt_s`.
+    pub fn new(config: &SettlingConfig, dt_s: f64, apples: usize) -> Self {
+        SettleCriterion {
+            config: config.clone(),
+            dt_s,
+            threshold_j: config.kinetic_energy_per_apple_j * apples.max(1) as f64,
+            still_s: 0.0,
+        }
+    }
+
+    /// Account for the step `world` has just taken; `Some` when settling ends at it.
+    pub fn after_step(&mut self, world: &World) -> Option<SettleEnd> {
+        let (st, dt) = (&self.config, self.dt_s);
+        if world.kinetic_energy_j() < self.threshold_j {
+            self.still_s += dt;
+        } else {
+            self.still_s = 0.0;
+        }
+        if world.time_s >= st.min_time_s && self.still_s >= st.still_for_s - 0.5 * dt {
+            Some(SettleEnd::Settled)
+        } else if world.time_s >= st.max_time_s - 0.5 * dt {
+            Some(SettleEnd::TimedOut)
+        } else {
+            None
+        }
     }
 }
 

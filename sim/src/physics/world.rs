@@ -63,12 +63,13 @@ pub const RENORMALISE_EVERY: u64 = 16;
 /// Empty slot marker.
 const NONE: u32 = u32::MAX;
 
-/// The x86-64 features of the serial step's second clone ([`World::set_avx2`]): AVX2 (which
+/// The x86-64 features of the AVX2 clones of the serial step's four parts (kick and drift,
+/// detection, contact laws, second kick; [`World::set_avx2`]): AVX2 (which
 /// implies AVX and SSE4.2 and below: three-operand instructions, 256-bit registers), BMI1/2,
 /// LZCNT and POPCNT, i.e. x86-64-v3 without FMA. FMA is left out on purpose: Rust never fuses a
 /// multiply and an add on its own, and leaving the feature out rules it out altogether, so both
-/// clones round every operation alike and give the same bits (`sim/tests/parallel.rs` compares
-/// them). The `target_feature` attribute of the clones repeats this list.
+/// versions round every operation alike and give the same bits (`sim/tests/parallel.rs`
+/// compares them). The `target_feature` attribute of the clones repeats this list.
 pub const AVX2_FEATURES: &str = "avx2,bmi1,bmi2,lzcnt,popcnt";
 
 /// Whether this CPU has every feature of [`AVX2_FEATURES`].
