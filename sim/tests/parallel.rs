@@ -159,6 +159,45 @@ fn same_bytes_for_one_two_and_three_threads_and_the_serial_pass() {
     }
 }
 
+/// The same with every optional part of the contact law on (the Thornton plastic normal law,
+/// EPSD rolling and twisting resistance), which the step compiles as a law of its own
+/// (`FULL = true` in `physics::world`): the parallel chunks must give the serial bytes with it
+/// too. Mutation check (2026-12-16): dropping the rolling torque from the parallel laws' wall
+/// terms makes it fail.
+#[test]
+fn same_bytes_for_threads_with_the_full_contact_law() {
+    let mut s = scenario();
+    s.contact.normal_model = NormalModel::ThorntonPlastic;
+    s.contact.rolling_resistance = 0.05;
+    s.contact.rolling_model = RollingModel::Epsd;
+    s.contact.twisting_resistance = 0.05;
+    let serial = run_bytes(
+        &s,
+        RunOptions {
+            threads: Some(1),
+            parallel_min_apples: usize::MAX,
+            ..RunOptions::default()
+        },
+    );
+    let ends = serial.iter().filter(|m| m[0] == 4).count();
+    assert!(ends > 100, "too few contacts ended: {ends}");
+    for threads in [2usize, 3] {
+        let par = run_bytes(
+            &s,
+            RunOptions {
+                threads: Some(threads),
+                parallel_min_apples: 0,
+                ..RunOptions::default()
+            },
+        );
+        assert_eq!(
+            first_difference(&serial, &par),
+            None,
+            "{threads} threads differ from the serial pass with the full contact law"
+        );
+    }
+}
+
 /// The serial step's AVX2 clone (the default where the CPU has AVX2) gives the same bytes as
 /// its baseline x86-64 code: neither may fuse or reorder a floating-point operation. Mutation
 /// checks (2026-12-16): a fused `mul_add` in the clone's second half kick only, or a one-ulp

@@ -52,7 +52,7 @@ use super::materials::{self, ContactModel, WallModel};
 use super::plastic::PlasticState;
 use super::rolling::{self, EpsdStep, RollingState};
 use super::vec::{inverse_rotate, is_finite, larger, renormalized, rotated_by, smaller, Quat, V3};
-use crate::scenario::{ContactConfig, RollingModel, Scenario, WallName};
+use crate::scenario::{ContactConfig, NormalModel, RollingModel, Scenario, WallName};
 use crate::sink::LogMessage;
 use crossbeam_utils::CachePadded;
 use fruitdem_schemas::v1;
@@ -524,8 +524,13 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
     /// all contacts first): updates the contact's own state (spring, statistics, peak tracker)
     /// and returns its force. Reads only shared state, so that contacts can be evaluated in
     /// any order or in parallel.
+    ///
+    /// `FULL = false` compiles the law without the Thornton normal law and without rolling
+    /// and twisting resistance (see [`needs_full_law`]): the same operations as `FULL = true`
+    /// for such a configuration, so the same bits, but a loop with no library calls in it, in
+    /// which the compiler keeps more values in registers.
     #[inline(always)]
-    fn rest(&self, c: &mut Contact, a: &Active) -> LawOut {
+    fn rest<const FULL: bool>(&self, c: &mut Contact, a: &Active) -> LawOut {
         // Each apple's values are looked up once (one bounds check each) for the whole law.
         let ki = self.kin.at(a.i as usize);
         let kj = if a.j == NONE {
@@ -533,10 +538,10 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
         } else {
             Some(self.kin.at(a.j as usize))
         };
-        let mut fr = self.front(c, a, ki, kj);
+        let mut fr = self.front::<FULL>(c, a, ki, kj);
         let kt = c.params.kt_coeff * fr.sd;
         fr.ft = law::coulomb_cap(&mut c.xi, fr.ft, kt, c.params.mu, fr.fn_);
-        self.back(c, a, ki, kj, &fr)
+        self.back::<FULL>(c, a, ki, kj, &fr)
     }
 
     /// Relative velocity of the contact point of `a` (apple `ki` minus the other body: apple
@@ -556,15 +561,24 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
     /// First phase of the law (spring already rotated): normal force and the tangential
     /// trial force −k_t·ξ with ξ incremented by v_t·dt (the Coulomb cap comes next).
     #[inline(always)]
-    fn front(&self, c: &mut Contact, a: &Active, ki: &Kin, kj: Option<&Kin>) -> Front {
+    fn front<const FULL: bool>(
+        &self,
+        c: &mut Contact,
+        a: &Active,
+        ki: &Kin,
+        kj: Option<&Kin>,
+    ) -> Front {
         let dt = self.dt;
         let n = a.n;
         let delta = a.delta;
         let vc = self.contact_velocity(a, ki, kj);
         let delta_dot = -vc.dot(&n);
+        debug_assert!(
+            FULL || c.params.plastic.is_none(),
+            "a Thornton contact in the plain law"
+        );
         let (fn_, damp, sd) = match c.params.plastic {
-            None => law::normal_force(c.params.normal, delta, delta_dot),
-            Some(tp) => law::normal_force_plastic(
+            Some(tp) if FULL => law::normal_force_plastic(
                 c.params.normal,
                 &tp,
                 &mut c.plastic,
@@ -572,6 +586,7 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
                 delta,
                 delta_dot,
             ),
+            _ => law::normal_force(c.params.normal, delta, delta_dot),
         };
         let vt = vc - n * vc.dot(&n);
         let kt = c.params.kt_coeff * sd;
@@ -587,7 +602,14 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
     /// Last phase of the law (after the Coulomb cap): rolling and twisting resistance,
     /// statistics, peak tracker, overlap check. Returns the contact's force.
     #[inline(always)]
-    fn back(&self, c: &mut Contact, a: &Active, ki: &Kin, kj: Option<&Kin>, fr: &Front) -> LawOut {
+    fn back<const FULL: bool>(
+        &self,
+        c: &mut Contact,
+        a: &Active,
+        ki: &Kin,
+        kj: Option<&Kin>,
+        fr: &Front,
+    ) -> LawOut {
         let dt = self.dt;
         let i = a.i as usize;
         let ri = ki.r;
@@ -597,7 +619,11 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
         let mut roll = V3::zeros();
         let mu_r = self.cfg.rolling_resistance;
         let mu_t = self.cfg.twisting_resistance;
-        if mu_r > 0.0 || mu_t > 0.0 {
+        debug_assert!(
+            FULL || !(mu_r > 0.0 || mu_t > 0.0),
+            "rolling resistance in the plain law"
+        );
+        if FULL && (mu_r > 0.0 || mu_t > 0.0) {
             let w_roll = match kj {
                 None => ki.w,
                 Some(kj) => ki.w - kj.w,
@@ -689,6 +715,59 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
             roll,
             peak,
             bad,
+        }
+    }
+}
+
+/// Whether the contact laws need the Thornton normal law or rolling/twisting resistance
+/// ([`LawCtx::rest`] with `FULL = true`); otherwise the plain law runs.
+fn needs_full_law(cfg: &ContactConfig) -> bool {
+    cfg.normal_model != NormalModel::KuwabaraKono
+        || cfg.rolling_resistance > 0.0
+        || cfg.twisting_resistance > 0.0
+}
+
+/// The serial pass's contact laws with their force and torque sums in walk order (the loop of
+/// [`World::laws`]); confirmed peaks go to `peaks` and the first bad overlap to `bad`, both
+/// as indices into `active`.
+#[inline(always)]
+fn serial_laws<const FULL: bool>(
+    ctx: &LawCtx,
+    slab: &mut [Contact],
+    active: &[Active],
+    (force, torque): (&mut [V3], &mut [V3]),
+    has_roll: bool,
+    peaks: &mut Vec<u32>,
+    bad: &mut Option<usize>,
+) {
+    for (k, a) in active.iter().enumerate() {
+        let o = ctx.rest::<FULL>(&mut slab[a.slot as usize], a);
+        let i = a.i as usize;
+        let arm_i = a.n * (-ctx.kin[i].r);
+        force[i] += o.f;
+        // Without rolling or twisting resistance the rolling torque is +0 and is not
+        // added: a torque sum starts at +0 and never becomes −0, so t + (x + 0) = t + x
+        // bit for bit; likewise t + r × (−f) = t − r × f (negation is exact).
+        if FULL && has_roll {
+            torque[i] += arm_i.cross(&o.f) + o.roll;
+        } else {
+            torque[i] += arm_i.cross(&o.f);
+        }
+        if a.j != NONE {
+            let j = a.j as usize;
+            let arm_j = a.n * ctx.kin[j].r;
+            force[j] -= o.f;
+            if FULL && has_roll {
+                torque[j] += arm_j.cross(&(-o.f)) - o.roll;
+            } else {
+                torque[j] -= arm_j.cross(&o.f);
+            }
+        }
+        if o.bad && bad.is_none() {
+            *bad = Some(k);
+        }
+        if o.peak {
+            peaks.push(k as u32);
         }
     }
 }
@@ -1360,39 +1439,11 @@ impl World {
         peaks.clear();
         let mut bad: Option<usize> = None;
         let has_roll = self.cfg.rolling_resistance > 0.0 || self.cfg.twisting_resistance > 0.0;
-        {
-            let force = &mut self.force[..n];
-            let torque = &mut self.torque[..n];
-            for (k, a) in active.iter().enumerate() {
-                let o = ctx.rest(&mut slab[a.slot as usize], a);
-                let i = a.i as usize;
-                let arm_i = a.n * (-ctx.kin[i].r);
-                force[i] += o.f;
-                // Without rolling or twisting resistance the rolling torque is +0 and is not
-                // added: a torque sum starts at +0 and never becomes −0, so t + (x + 0) = t + x
-                // bit for bit; likewise t + r × (−f) = t − r × f (negation is exact).
-                if has_roll {
-                    torque[i] += arm_i.cross(&o.f) + o.roll;
-                } else {
-                    torque[i] += arm_i.cross(&o.f);
-                }
-                if a.j != NONE {
-                    let j = a.j as usize;
-                    let arm_j = a.n * ctx.kin[j].r;
-                    force[j] -= o.f;
-                    if has_roll {
-                        torque[j] += arm_j.cross(&(-o.f)) - o.roll;
-                    } else {
-                        torque[j] -= arm_j.cross(&o.f);
-                    }
-                }
-                if o.bad && bad.is_none() {
-                    bad = Some(k);
-                }
-                if o.peak {
-                    peaks.push(k as u32);
-                }
-            }
+        let sums = (&mut self.force[..n], &mut self.torque[..n]);
+        if needs_full_law(&self.cfg) {
+            serial_laws::<true>(&ctx, slab, active, sums, has_roll, &mut peaks, &mut bad);
+        } else {
+            serial_laws::<false>(&ctx, slab, active, sums, false, &mut peaks, &mut bad);
         }
         // Begin/End events of this step go out in walk order with the peaks slotted in where
         // the serial walk meets them.
@@ -2404,15 +2455,12 @@ impl World {
                     &mut ps,
                     me.ch,
                 );
-                laws_chunk(
-                    &sh,
-                    tid,
-                    &kin_p,
-                    &quat_p,
-                    me.ch,
-                    &mut cross,
-                    (me.force, me.torque),
-                );
+                let sums = (&mut *me.force, &mut *me.torque);
+                if needs_full_law(sh.cfg) {
+                    laws_chunk::<true>(&sh, tid, &kin_p, &quat_p, me.ch, &mut cross, sums);
+                } else {
+                    laws_chunk::<false>(&sh, tid, &kin_p, &quat_p, me.ch, &mut cross, sums);
+                }
             }
             barrier.wait();
             let cross_g: Vec<_> = cross_l[..tid]
@@ -2572,10 +2620,11 @@ fn detect_chunk(
 /// in walk order. Each term is added at once to the chunk's own `force` and `torque` (indexed
 /// from the chunk's first apple) unless its apple is [`World::inbound`]: such terms go to the
 /// chunk's `out`, and the terms for apples of later chunks to `cross`, both in walk order.
-/// Peaks are put into the chunk's messages where the walk meets them.
+/// Peaks are put into the chunk's messages where the walk meets them. `FULL`: as in
+/// [`LawCtx::rest`].
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn laws_chunk(
+fn laws_chunk<const FULL: bool>(
     sh: &Shared,
     tid: usize,
     kin: &Parts<Kin>,
@@ -2606,17 +2655,17 @@ fn laws_chunk(
     ch.peaks.clear();
     ch.bad = None;
     for (k, a) in ch.active.iter().enumerate() {
-        let o = ctx.rest(&mut slab[a.slot as usize], a);
+        let o = ctx.rest::<FULL>(&mut slab[a.slot as usize], a);
         let arm_i = a.n * (-kin.at(a.i as usize).r);
         let (ti, tj) = if a.j == NONE {
-            if sh.has_roll {
+            if FULL && sh.has_roll {
                 (arm_i.cross(&o.f) + o.roll, V3::zeros())
             } else {
                 (arm_i.cross(&o.f), V3::zeros())
             }
         } else {
             let arm_j = a.n * kin.at(a.j as usize).r;
-            if sh.has_roll {
+            if FULL && sh.has_roll {
                 (arm_i.cross(&o.f) + o.roll, arm_j.cross(&(-o.f)) - o.roll)
             } else {
                 (arm_i.cross(&o.f), arm_j.cross(&o.f))
@@ -2644,11 +2693,11 @@ fn laws_chunk(
                 ch.out.push(Out {
                     x: (j - lo) as u32,
                     f: -o.f,
-                    t: if sh.has_roll { tj } else { -tj },
+                    t: if FULL && sh.has_roll { tj } else { -tj },
                 });
             } else {
                 force[j - lo] -= o.f;
-                if sh.has_roll {
+                if FULL && sh.has_roll {
                     torque[j - lo] += tj;
                 } else {
                     torque[j - lo] -= tj;
