@@ -358,8 +358,8 @@ pub struct World {
     pub mass: Vec<f64>,
     /// Moments of inertia 2/5·m·R² (kg m²).
     pub inertia: Vec<f64>,
-    inv_mass: Vec<f64>,
-    inv_inertia: Vec<f64>,
+    /// 1/m, 1/I, m and I of each apple side by side, for the half kicks ([`Inert`]).
+    inert: Vec<Inert>,
     /// Predicted velocities, radius and inverse inertia per apple, packed for the contact laws.
     kin: Vec<Kin>,
     pos_at_build: Vec<V3>,
@@ -442,6 +442,22 @@ pub struct World {
     peak_at: Vec<u32>,
 }
 
+/// The per-apple constants of the two half kicks, packed so that their loops read one array for
+/// them instead of three or four (fewer pointers to keep in registers: signal3, the first
+/// half kick 332 M -> 316 M and the second 127 M -> 115 M instructions; BENCHMARKS.md (d)
+/// Session 8).
+#[derive(Debug, Clone, Copy)]
+struct Inert {
+    /// 1/m (1/kg).
+    inv_mass: f64,
+    /// 1/I (1/(kg m²)).
+    inv_inertia: f64,
+    /// m (kg).
+    mass: f64,
+    /// I (kg m²).
+    inertia: f64,
+}
+
 /// Constants of the first half kick and drift of one step.
 #[derive(Clone, Copy)]
 struct KickDrift {
@@ -467,14 +483,12 @@ impl KickDrift {
         pos: &mut V3,
         quat: &mut Quat,
         kin: &mut Kin,
-        inv_mass: f64,
-        inv_inertia: f64,
-        mass: f64,
+        inert: &Inert,
         pos_at_build: &V3,
     ) -> bool {
         let (dt, hdt) = (self.dt, self.hdt);
-        let a = *force * inv_mass;
-        let alpha = *torque * inv_inertia;
+        let a = *force * inert.inv_mass;
+        let alpha = *torque * inert.inv_inertia;
         let vh = *vel + a * hdt;
         let wh = *omega + alpha * hdt;
         *vel = vh;
@@ -485,13 +499,13 @@ impl KickDrift {
         *quat = if self.renorm { renormalized(q) } else { q };
         kin.v = vh + a * hdt;
         kin.w = wh + alpha * hdt;
-        *force = self.ga * mass;
+        *force = self.ga * inert.mass;
         *torque = V3::zeros();
         (p - pos_at_build - self.shift).norm_squared() > self.half_skin2
     }
 }
 
-/// Second half kick of one apple (`im_hdt` = dt/(2m), `ii_hdt` = dt/(2I)). Returns its
+/// Second half kick of one apple (its constants `inert`, half step `hdt`). Returns its
 /// m·v² + I·ω² and the sum of its position's components: both are finite when the velocity,
 /// angular velocity and position are (m, I > 0), so the step tests only the two sums and
 /// looks at each apple only when one is not (it may also be an overflow of finite values).
@@ -502,14 +516,13 @@ fn second_kick(
     omega: &mut V3,
     force: &V3,
     torque: &V3,
-    im_hdt: f64,
-    ii_hdt: f64,
-    mass: f64,
-    inertia: f64,
+    inert: &Inert,
+    hdt: f64,
     pos: &V3,
 ) -> (f64, f64) {
-    let v = *vel + force * im_hdt;
-    let w = *omega + torque * ii_hdt;
+    let (mass, inertia) = (inert.mass, inert.inertia);
+    let v = *vel + force * (inert.inv_mass * hdt);
+    let w = *omega + torque * (inert.inv_inertia * hdt);
     *vel = v;
     *omega = w;
     (
@@ -815,8 +828,16 @@ impl World {
             quat: apples.iter().map(|a| renormalized(a.orientation)).collect(),
             force: mass.iter().map(|m| V3::new(0.0, 0.0, -g * m)).collect(),
             torque: vec![V3::zeros(); n],
-            inv_mass: mass.iter().map(|m| 1.0 / m).collect(),
-            inv_inertia: inertia.iter().map(|i| 1.0 / i).collect(),
+            inert: mass
+                .iter()
+                .zip(&inertia)
+                .map(|(&mass, &inertia)| Inert {
+                    inv_mass: 1.0 / mass,
+                    inv_inertia: 1.0 / inertia,
+                    mass,
+                    inertia,
+                })
+                .collect(),
             radius,
             mass,
             inertia,
@@ -872,7 +893,7 @@ impl World {
                 v: V3::zeros(),
                 w: V3::zeros(),
                 r: w.radius[i],
-                inv_i: w.inv_inertia[i],
+                inv_i: w.inert[i].inv_inertia,
             })
             .collect();
         w.kinetic_energy = Some(w.compute_kinetic_energy());
@@ -1086,8 +1107,7 @@ impl World {
             let (vel, omega) = (&mut self.vel[..n], &mut self.omega[..n]);
             let (pos, quat) = (&mut self.pos[..n], &mut self.quat[..n]);
             let kin = &mut self.kin[..n];
-            let (inv_mass, inv_inertia) = (&self.inv_mass[..n], &self.inv_inertia[..n]);
-            let (mass, pos_at_build) = (&self.mass[..n], &self.pos_at_build[..n]);
+            let (inert, pos_at_build) = (&self.inert[..n], &self.pos_at_build[..n]);
             {
                 let mut moved = false;
                 for i in 0..n {
@@ -1099,9 +1119,7 @@ impl World {
                         &mut pos[i],
                         &mut quat[i],
                         &mut kin[i],
-                        inv_mass[i],
-                        inv_inertia[i],
-                        mass[i],
+                        &inert[i],
                         &pos_at_build[i],
                     );
                 }
@@ -1124,8 +1142,7 @@ impl World {
         {
             let (force, torque) = (&self.force[..n], &self.torque[..n]);
             let (vel, omega) = (&mut self.vel[..n], &mut self.omega[..n]);
-            let (inv_mass, inv_inertia) = (&self.inv_mass[..n], &self.inv_inertia[..n]);
-            let (mass, inertia, pos) = (&self.mass[..n], &self.inertia[..n], &self.pos[..n]);
+            let (inert, pos) = (&self.inert[..n], &self.pos[..n]);
             {
                 for i in 0..n {
                     let (ek, ps) = second_kick(
@@ -1133,10 +1150,8 @@ impl World {
                         &mut omega[i],
                         &force[i],
                         &torque[i],
-                        inv_mass[i] * hdt,
-                        inv_inertia[i] * hdt,
-                        mass[i],
-                        inertia[i],
+                        &inert[i],
+                        hdt,
                         &pos[i],
                     );
                     ke += ek;
@@ -2027,8 +2042,7 @@ struct Shared<'a> {
     radius: &'a [f64],
     mass: &'a [f64],
     inertia: &'a [f64],
-    inv_mass: &'a [f64],
-    inv_inertia: &'a [f64],
+    inert: &'a [Inert],
     pos_at_build: &'a [V3],
     wall_mask: &'a [u8],
     walls: &'a [WallName],
@@ -2324,8 +2338,7 @@ impl World {
             radius,
             mass,
             inertia,
-            inv_mass,
-            inv_inertia,
+            inert,
             pos_at_build,
             nlist,
             wall_mask,
@@ -2349,8 +2362,7 @@ impl World {
             radius,
             mass,
             inertia,
-            inv_mass,
-            inv_inertia,
+            inert,
             pos_at_build,
             wall_mask,
             walls,
@@ -2420,9 +2432,7 @@ impl World {
                         &mut p[x],
                         &mut q[x],
                         &mut k[x],
-                        sh.inv_mass[i],
-                        sh.inv_inertia[i],
-                        sh.mass[i],
+                        &sh.inert[i],
                         &sh.pos_at_build[i],
                     );
                 }
@@ -2779,10 +2789,8 @@ fn accumulate_chunk(
             &mut me.omega[xl],
             &force[xl],
             &torque[xl],
-            sh.inv_mass[x] * hdt,
-            sh.inv_inertia[x] * hdt,
-            sh.mass[x],
-            sh.inertia[x],
+            &sh.inert[x],
+            hdt,
             pos.at(x),
         );
         me.ke_of[xl] = ek;
