@@ -776,8 +776,12 @@ fn serial_laws<const FULL: bool>(
                 torque[j] -= arm_j.cross(&o.f);
             }
         }
-        if o.bad && bad.is_none() {
-            *bad = Some(k);
+        if o.bad {
+            // Rare: a branch, not a select on `bad` at every contact.
+            std::hint::cold_path();
+            if bad.is_none() {
+                *bad = Some(k);
+            }
         }
         if o.peak {
             peaks.push(k as u32);
@@ -1340,11 +1344,16 @@ impl World {
         let wall_v = V3::new(0.0, 0.0, pose.v_m_per_s);
         let n_apples = pos.len();
         let planes = self.wall_planes();
+        // Both of length n_apples, so that one bounds check covers pos[j] and radius[j].
+        let (posn, radn) = (&pos[..n_apples], &radius[..n_apples]);
         let e0 = self.events.len();
+        // This step's events so far: only beginning and ending contacts emit any, so it is
+        // updated only after those (cold) calls.
+        let mut ev = 0u32;
         // 1. Detection.
         for i in 0..n_apples {
-            let xi = pos[i];
-            let ri = radius[i];
+            let xi = posn[i];
+            let ri = radn[i];
             // Only the walls the apple can reach before the next rebuild (see `wall_mask`),
             // in ascending wall order as before.
             let mut mask = wall_mask[i];
@@ -1359,20 +1368,24 @@ impl World {
                 let mut sl = wall_slot[si];
                 if delta <= 0.0 {
                     if sl != NONE {
+                        std::hint::cold_path();
                         self.close_slot(slab, sl);
+                        ev = (self.events.len() - e0) as u32;
                         wall_slot[si] = NONE;
                     }
                     continue;
                 }
                 if sl == NONE {
+                    std::hint::cold_path();
                     sl = self.open_wall(slab, (i, ri), w, n, wall_v);
+                    ev = (self.events.len() - e0) as u32;
                     wall_slot[si] = sl;
                 }
                 active.push(Active {
                     slot: sl,
                     i: i as u32,
                     j: NONE,
-                    ev: (self.events.len() - e0) as u32,
+                    ev,
                     delta,
                     n,
                 });
@@ -1380,12 +1393,14 @@ impl World {
             let (s, e) = (nlist.start[i] as usize, nlist.start[i + 1] as usize);
             for (&j, slot) in nlist.list[s..e].iter().zip(&mut pair_slot[s..e]) {
                 let j = j as usize;
-                let d = xi - pos[j];
-                let sum = ri + radius[j];
+                let d = xi - posn[j];
+                let sum = ri + radn[j];
                 let d2 = d.norm_squared();
                 if d2 >= sum * sum {
                     if *slot != NONE {
+                        std::hint::cold_path();
                         self.close_slot(slab, *slot);
+                        ev = (self.events.len() - e0) as u32;
                         *slot = NONE;
                     }
                     continue;
@@ -1394,13 +1409,15 @@ impl World {
                 let delta = sum - dist;
                 let n = d * (1.0 / dist);
                 if *slot == NONE {
-                    *slot = self.open_pair(slab, (i, ri), (j, radius[j]), n);
+                    std::hint::cold_path();
+                    *slot = self.open_pair(slab, (i, ri), (j, radn[j]), n);
+                    ev = (self.events.len() - e0) as u32;
                 }
                 active.push(Active {
                     slot: *slot,
                     i: i as u32,
                     j: j as u32,
-                    ev: (self.events.len() - e0) as u32,
+                    ev,
                     delta,
                     n,
                 });
@@ -2714,8 +2731,11 @@ fn laws_chunk<const FULL: bool>(
                 }
             }
         }
-        if o.bad && ch.bad.is_none() {
-            ch.bad = Some(k);
+        if o.bad {
+            std::hint::cold_path();
+            if ch.bad.is_none() {
+                ch.bad = Some(k);
+            }
         }
         if o.peak {
             ch.peaks.push(k as u32);
