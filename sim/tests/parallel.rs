@@ -91,6 +91,24 @@ fn run_bytes(s: &Scenario, options: RunOptions) -> Vec<Vec<u8>> {
     encode(&sink.0)
 }
 
+/// A run on the serial step: one thread, the parallel pass off.
+fn serial_options() -> RunOptions {
+    RunOptions {
+        threads: Some(1),
+        parallel_min_apples: usize::MAX,
+        ..RunOptions::default()
+    }
+}
+
+/// A run with the parallel pass forced on (threshold 0) on a pool of its own of `threads`.
+fn parallel_options(threads: usize) -> RunOptions {
+    RunOptions {
+        threads: Some(threads),
+        parallel_min_apples: 0,
+        ..RunOptions::default()
+    }
+}
+
 /// Parallel pass forced on (threshold 0), thread count from the installed rayon pool.
 fn run_in_pool(s: &Scenario, threads: usize) -> Vec<Vec<u8>> {
     rayon::ThreadPoolBuilder::new()
@@ -119,14 +137,7 @@ fn first_difference(a: &[Vec<u8>], b: &[Vec<u8>]) -> Option<usize> {
 fn same_bytes_for_one_two_and_three_threads_and_the_serial_pass() {
     for numbering in [Numbering::Layers, Numbering::Columns] {
         let s = scenario_numbered(numbering);
-        let serial = run_bytes(
-            &s,
-            RunOptions {
-                threads: Some(1),
-                parallel_min_apples: usize::MAX,
-                ..RunOptions::default()
-            },
-        );
+        let serial = run_bytes(&s, serial_options());
         // The run must exercise contacts, or the comparison proves nothing.
         let (begins, peaks, ends) = serial.iter().fold((0, 0, 0), |(b, p, e), m| match m[0] {
             2 => (b + 1, p, e),
@@ -147,14 +158,7 @@ fn same_bytes_for_one_two_and_three_threads_and_the_serial_pass() {
             );
         }
         // A pool owned by the run (RunOptions::threads) gives the same bytes too.
-        let own = run_bytes(
-            &s,
-            RunOptions {
-                threads: Some(2),
-                parallel_min_apples: 0,
-                ..RunOptions::default()
-            },
-        );
+        let own = run_bytes(&s, parallel_options(2));
         assert_eq!(first_difference(&serial, &own), None, "{numbering:?}");
     }
 }
@@ -171,25 +175,11 @@ fn same_bytes_for_threads_with_the_full_contact_law() {
     s.contact.rolling_resistance = 0.05;
     s.contact.rolling_model = RollingModel::Epsd;
     s.contact.twisting_resistance = 0.05;
-    let serial = run_bytes(
-        &s,
-        RunOptions {
-            threads: Some(1),
-            parallel_min_apples: usize::MAX,
-            ..RunOptions::default()
-        },
-    );
+    let serial = run_bytes(&s, serial_options());
     let ends = serial.iter().filter(|m| m[0] == 4).count();
     assert!(ends > 100, "too few contacts ended: {ends}");
     for threads in [2usize, 3] {
-        let par = run_bytes(
-            &s,
-            RunOptions {
-                threads: Some(threads),
-                parallel_min_apples: 0,
-                ..RunOptions::default()
-            },
-        );
+        let par = run_bytes(&s, parallel_options(threads));
         assert_eq!(
             first_difference(&serial, &par),
             None,
@@ -206,9 +196,8 @@ fn same_bytes_for_threads_with_the_full_contact_law() {
 fn avx2_clone_gives_the_bytes_of_the_baseline_code() {
     let s = scenario();
     let options = |avx2| RunOptions {
-        threads: Some(1),
-        parallel_min_apples: usize::MAX,
         avx2,
+        ..serial_options()
     };
     let baseline = run_bytes(&s, options(false));
     let mut w = World::new(&s, &initial_apples(&s).unwrap());

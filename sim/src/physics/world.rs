@@ -354,9 +354,10 @@ pub struct World {
     pub torque: Vec<V3>,
     /// Radii (m).
     pub radius: Vec<f64>,
-    /// Masses (kg).
+    /// Masses (kg). Fixed by [`World::new`]: the half kicks use copies made there, so
+    /// changing these afterwards does not change the motion.
     pub mass: Vec<f64>,
-    /// Moments of inertia 2/5·m·R² (kg m²).
+    /// Moments of inertia 2/5·m·R² (kg m²); fixed like [`World::mass`].
     pub inertia: Vec<f64>,
     /// 1/m, 1/I, m and I of each apple side by side, for the half kicks ([`Inert`]).
     inert: Vec<Inert>,
@@ -735,9 +736,12 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
 /// Whether the contact laws need the Thornton normal law or rolling/twisting resistance
 /// ([`LawCtx::rest`] with `FULL = true`); otherwise the plain law runs.
 fn needs_full_law(cfg: &ContactConfig) -> bool {
-    cfg.normal_model != NormalModel::KuwabaraKono
-        || cfg.rolling_resistance > 0.0
-        || cfg.twisting_resistance > 0.0
+    cfg.normal_model != NormalModel::KuwabaraKono || has_rolling(cfg)
+}
+
+/// Whether rolling or twisting resistance is on (their torque is then added to the sums).
+fn has_rolling(cfg: &ContactConfig) -> bool {
+    cfg.rolling_resistance > 0.0 || cfg.twisting_resistance > 0.0
 }
 
 /// The serial pass's contact laws with their force and torque sums in walk order (the loop of
@@ -1470,7 +1474,7 @@ impl World {
         let mut peaks = std::mem::take(&mut self.peak_at);
         peaks.clear();
         let mut bad: Option<usize> = None;
-        let has_roll = self.cfg.rolling_resistance > 0.0 || self.cfg.twisting_resistance > 0.0;
+        let has_roll = has_rolling(&self.cfg);
         let sums = (&mut self.force[..n], &mut self.torque[..n]);
         if needs_full_law(&self.cfg) {
             serial_laws::<true>(&ctx, slab, active, sums, has_roll, &mut peaks, &mut bad);
@@ -2393,7 +2397,7 @@ impl World {
             dt: *dt_s,
             settling: *settling,
             wall_v: V3::new(0.0, 0.0, box_pose.v_m_per_s),
-            has_roll: cfg.rolling_resistance > 0.0 || cfg.twisting_resistance > 0.0,
+            has_roll: has_rolling(cfg),
             need_rebuild: *need_rebuild,
             inbound,
         };
