@@ -634,10 +634,10 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
         let mu_r = self.cfg.rolling_resistance;
         let mu_t = self.cfg.twisting_resistance;
         debug_assert!(
-            FULL || !(mu_r > 0.0 || mu_t > 0.0),
+            FULL || !has_rolling(self.cfg),
             "rolling resistance in the plain law"
         );
-        if FULL && (mu_r > 0.0 || mu_t > 0.0) {
+        if FULL && has_rolling(self.cfg) {
             let w_roll = match kj {
                 None => ki.w,
                 Some(kj) => ki.w - kj.w,
