@@ -11,6 +11,11 @@ Reads v1 logs (one /contact/end message per contact, with its duration) and frui
 sum over all contacts is dt * (sum of end steps - sum of begin steps), since every begin has an
 end, open contacts being closed at the end of the run).
 
+For v1 logs it also gives the mean number of open contacts during the shaking, apple-apple and
+apple-wall apart (`shaking_mean_open_apple_apple`, `shaking_mean_open_apple_wall`: the part of
+each contact's duration after the shaking start, divided by the shaking time), the figure that
+scripts/peer_bench.sh sets beside the contact counts of LIGGGHTS and LAMMPS.
+
 Needs the Python packages `mcap` and `mcap-protobuf-support` (tests/python/requirements.txt).
 Usage: contact_stats.py LOG.mcap  -> one JSON object on stdout.
 """
@@ -27,6 +32,7 @@ def main(path):
     durations = 0.0
     contacts = 0
     v2_steps = {"begin": [0, 0], "end": [0, 0]}  # kind -> [events, sum of steps]
+    ends = []  # v1: (end time s, duration s, apple-apple?) of every contact
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for _schema, channel, _message, msg in reader.iter_decoded_messages(
@@ -36,6 +42,8 @@ def main(path):
             if channel.topic == "/contact/end":
                 durations += msg.duration_s
                 contacts += 1
+                ends.append((msg.time_s, msg.duration_s,
+                             msg.other.WhichOneof("body") == "apple_id"))
             elif channel.topic.startswith("/v2/contact/"):
                 acc = v2_steps[channel.topic.rsplit("/", 1)[1]]
                 step = msg.first_step
@@ -59,6 +67,13 @@ def main(path):
     dump = steps * apples * 6 * 8 + steps * mean_open * (2 * 4 + 3 * 8)
     size = os.path.getsize(path)
     shaking_s = sim_s - summary.shaking_start_s
+    split = {}
+    if ends and shaking_s > 0:
+        open_s = {True: 0.0, False: 0.0}
+        for end, duration, apple_apple in ends:
+            open_s[apple_apple] += max(0.0, end - max(end - duration, summary.shaking_start_s))
+        split = {"shaking_mean_open_apple_apple": open_s[True] / shaking_s,
+                 "shaking_mean_open_apple_wall": open_s[False] / shaking_s}
     print(json.dumps({
         "file": path,
         "file_bytes": size,
@@ -72,6 +87,7 @@ def main(path):
         "dump_bytes": dump,
         "dump_over_log": dump / size,
         "log_bytes_per_shaking_minute": size / (shaking_s / 60.0),
+        **split,
     }))
 
 
