@@ -20,13 +20,9 @@ TARGET=${CARGO_TARGET_DIR:-target}
 cargo build --release -q -p fruitdem-sim -p fruitdem-analyse
 SIM="$TARGET/release/fruitdem-sim"
 ANA="$TARGET/release/fruitdem-analyse"
-if [ -z "${PYTHON:-}" ]; then
-  if [ ! -x "$OUT/venv/bin/python" ]; then
-    python3 -m venv "$OUT/venv"
-    "$OUT/venv/bin/pip" install -q -r tests/python/requirements.txt
-  fi
-  PYTHON="$OUT/venv/bin/python"
-fi
+# shellcheck source=scripts/mcap_python.sh
+. scripts/mcap_python.sh
+mcap_python "$OUT"
 
 echo "# machine: $(nproc) cores, $(lscpu | sed -n 's/^Model name: *//p'), load average: $(cut -d' ' -f1-3 /proc/loadavg)"
 echo "# commit: $(git rev-parse --short HEAD)"

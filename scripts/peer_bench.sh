@@ -29,13 +29,9 @@ TARGET=${CARGO_TARGET_DIR:-target}
 case $TARGET in /*) ;; *) TARGET=$REPO/$TARGET ;; esac
 cargo build --release -q -p fruitdem-sim
 SIM="$TARGET/release/fruitdem-sim"
-if [ -z "${PYTHON:-}" ]; then
-  if [ ! -x "$OUT/venv/bin/python" ]; then
-    python3 -m venv "$OUT/venv"
-    "$OUT/venv/bin/pip" install -q -r tests/python/requirements.txt
-  fi
-  PYTHON="$OUT/venv/bin/python"
-fi
+# shellcheck source=scripts/mcap_python.sh
+. scripts/mcap_python.sh
+mcap_python "$OUT"
 steps() { python3 -c "print(round($1 / 1e-4))"; }
 SHAKE_STEPS=$(steps "$SHAKE_S")
 DIAG_STEPS=$(steps "$DIAG_S")
