@@ -14,7 +14,7 @@
 # installs it (`apt-get install liggghts lammps`; both are MPI programs, and as root Open MPI
 # wants OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1, which this script sets).
 #
-# Wall and CPU times come from /usr/bin/time around the whole program; fruitdem's include its
+# Wall and CPU times come from /usr/bin/time (Debian's `time` package) around the whole program; fruitdem's include its
 # settling (until the apples are still, ~1.3 s simulated), the peers' their 1 s of settling.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,6 +24,7 @@ ROUNDS=${ROUNDS:-2}
 SHAKE_S=${SHAKE_S:-600}
 DIAG_S=${DIAG_S:-20}
 mkdir -p "$OUT"
+[ -x /usr/bin/time ] || { echo "peer_bench.sh needs /usr/bin/time: apt-get install time" >&2; exit 1; }
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 TARGET=${CARGO_TARGET_DIR:-target}
 case $TARGET in /*) ;; *) TARGET=$REPO/$TARGET ;; esac
