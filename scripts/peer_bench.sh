@@ -14,8 +14,9 @@
 # installs it (`apt-get install liggghts lammps`; both are MPI programs, and as root Open MPI
 # wants OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1, which this script sets).
 #
-# Wall and CPU times come from /usr/bin/time (Debian's `time` package) around the whole program; fruitdem's include its
-# settling (until the apples are still, ~1.3 s simulated), the peers' their 1 s of settling.
+# Wall and CPU times come from /usr/bin/time (Debian's `time` package) around the whole
+# program; fruitdem's include its settling (until the apples are still, ~1.3 s simulated), the
+# peers' their 1 s of settling.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 REPO=$PWD
