@@ -6,7 +6,8 @@
 //! with the parallel contact-law pass forced on, from the same settled state (the two final
 //! states are checked to be bit-identical); then the `bulk_bin` preset (2,000 apples, 1.2 m ×
 //! 1.0 m × 0.8 m, 4 Hz) on one and two threads with the extrapolated wall time of 10 simulated
-//! minutes (`--skip-bulk` to skip); then a full signal3-like run through `run::run` with a
+//! minutes at the rate just after the ramp, which underestimates a whole run (`--skip-bulk` to
+//! skip); then a full signal3-like run through `run::run` with a
 //! `NullSink` (10 simulated minutes; `--minutes X` to change, `--skip-full` to skip it).
 //! `--only N` restricts the scaling table to N apples. `--numbering` adds the bulk bin with
 //! its apples numbered by layer against by column, on two threads (see [`numbering_ab`]).
@@ -183,11 +184,16 @@ fn main() {
             let steps_per_s = time_steps(&mut w, n, threads, 4_000);
             println!(
                 "bulk_bin ({n} apples), {threads} thread(s): {steps_per_s:.0} steps/s \
-                 ({}), 10 simulated minutes = 6.0e6 steps -> {:.0} s",
+                 ({}), 10 simulated minutes = 6.0e6 steps -> {:.0} s at this rate",
                 if threads == 1 { "cpu" } else { "wall" },
                 6.0e6 / steps_per_s
             );
         }
+        println!(
+            "bulk_bin: these rates are of 4,000 steps just after the ramp; later in a run the \
+             bed begins more contacts per second, so a whole 10-minute run takes longer than \
+             this (BENCHMARKS.md (d) Session 9: 1.65x without a log)"
+        );
     }
     if args.iter().any(|a| a == "--numbering") {
         numbering_ab(&args);
