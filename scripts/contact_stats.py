@@ -32,18 +32,25 @@ def main(path):
     durations = 0.0
     contacts = 0
     v2_steps = {"begin": [0, 0], "end": [0, 0]}  # kind -> [events, sum of steps]
-    ends = []  # v1: (end time s, duration s, apple-apple?) of every contact
+    # v1: seconds open after the shaking start, apple-apple (True) and apple-wall (False). The
+    # log is in time order, so a contact that ends before /run/shaking_started adds nothing.
+    shaking_start = None
+    open_s = {True: 0.0, False: 0.0}
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for _schema, channel, _message, msg in reader.iter_decoded_messages(
-            topics=["/run/info", "/run/summary", "/contact/end",
+            topics=["/run/info", "/run/summary", "/run/shaking_started", "/contact/end",
                     "/v2/contact/begin", "/v2/contact/end"]
         ):
             if channel.topic == "/contact/end":
                 durations += msg.duration_s
                 contacts += 1
-                ends.append((msg.time_s, msg.duration_s,
-                             msg.other.WhichOneof("body") == "apple_id"))
+                if shaking_start is not None:
+                    begin = msg.time_s - msg.duration_s
+                    open_s[msg.other.WhichOneof("body") == "apple_id"] += max(
+                        0.0, msg.time_s - max(begin, shaking_start))
+            elif channel.topic == "/run/shaking_started":
+                shaking_start = msg.time_s
             elif channel.topic.startswith("/v2/contact/"):
                 acc = v2_steps[channel.topic.rsplit("/", 1)[1]]
                 step = msg.first_step
@@ -55,7 +62,8 @@ def main(path):
                 info = msg
             else:
                 summary = msg
-    if v2_steps["end"][0] or v2_steps["begin"][0]:
+    is_v2 = bool(v2_steps["end"][0] or v2_steps["begin"][0])
+    if is_v2:
         if v2_steps["begin"][0] != v2_steps["end"][0]:
             sys.exit(f"{path}: {v2_steps['begin'][0]} v2 begins but {v2_steps['end'][0]} ends")
         contacts = v2_steps["end"][0]
@@ -68,10 +76,7 @@ def main(path):
     size = os.path.getsize(path)
     shaking_s = sim_s - summary.shaking_start_s
     split = {}
-    if ends and shaking_s > 0:
-        open_s = {True: 0.0, False: 0.0}
-        for end, duration, apple_apple in ends:
-            open_s[apple_apple] += max(0.0, end - max(end - duration, summary.shaking_start_s))
+    if not is_v2 and shaking_start is not None and shaking_s > 0:
         split = {"shaking_mean_open_apple_apple": open_s[True] / shaking_s,
                  "shaking_mean_open_apple_wall": open_s[False] / shaking_s}
     print(json.dumps({
