@@ -3,11 +3,18 @@
 # and off), LIGGGHTS 3.8 and LAMMPS (Debian's `liggghts` and `lammps` packages), one core each,
 # 10 simulated minutes of shaking at dt = 1e-4 s, run in turn (ROUNDS times), then the mean
 # number of open contacts of each over DIAG_S simulated seconds of shaking. The peers' inputs
-# and what they model are in scripts/peers/ (one comment block at the top of each).
+# and what they model are in scripts/peers/ (one comment block at the top of each). All three
+# start from the same apples: fruitdem's fill of the preset (radii and positions at t = 0),
+# which scripts/peers/fill_from_log.py writes out for the peers, with the box's size and
+# fruitdem's settling time.
 #
 #   scripts/peer_bench.sh [OUT_DIR]            (default /tmp/fruitdem-peers)
+#   PRESET=bulk_bin RANKS=2 SHAKE_S=10 ROUNDS=1 scripts/peer_bench.sh /tmp/peers-bulk
 #
-# Environment: ROUNDS (default 2); SHAKE_S (default 600) simulated seconds of shaking of the
+# Environment: PRESET (default signal3; any preset with an open box and the 4 Hz, 1.28 g drive
+# of the peers' inputs: signal3, bulk_bin); RANKS (default 1): MPI ranks of each peer
+# (`mpirun -np RANKS`); fruitdem uses its own default threads (1 below 1,000 apples, else 2);
+# ROUNDS (default 2); SHAKE_S (default 600) simulated seconds of shaking of the
 # timed runs; DIAG_S (default 20) of the contact counts; PYTHON: a python with mcap and
 # mcap-protobuf-support (default: a venv in OUT_DIR/venv from tests/python/requirements.txt);
 # CARGO_TARGET_DIR as for cargo. A peer that is not installed is skipped with the command that
@@ -15,8 +22,8 @@
 # wants OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1, which this script sets).
 #
 # Wall and CPU times come from /usr/bin/time (Debian's `time` package) around the whole
-# program; fruitdem's include its settling (until the apples are still, ~1.3 s simulated), the
-# peers' their 1 s of settling.
+# program; each includes the settling (fruitdem's until the apples are still: 1.28 s simulated
+# for signal3 and bulk_bin; the peers settle as many steps).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 REPO=$PWD
@@ -24,7 +31,10 @@ OUT=${1:-/tmp/fruitdem-peers}
 ROUNDS=${ROUNDS:-2}
 SHAKE_S=${SHAKE_S:-600}
 DIAG_S=${DIAG_S:-20}
+PRESET=${PRESET:-signal3}
+RANKS=${RANKS:-1}
 mkdir -p "$OUT"
+OUT=$(cd "$OUT" && pwd) # absolute: the peers run in scripts/peers
 [ -x /usr/bin/time ] || { echo "peer_bench.sh needs /usr/bin/time: apt-get install time" >&2; exit 1; }
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 TARGET=${CARGO_TARGET_DIR:-target}
@@ -53,33 +63,50 @@ timed() { # label, command...: prints "label wall_s user_s sys_s"; stops the scr
   fi
   echo "$label $(cat "$OUT/time.txt")"
 }
-peer_cmd() { # name: the command that runs the peer's input, from scripts/peers
+# The peers start from fruitdem's own fill (the radii and the positions at t = 0 of this
+# commit's preset), so that all three shake the same random bed; the fill's first line gives
+# the box and the settling steps (`# fill_from_log: apples=N box_x=X ... settle_steps=S`).
+"$SIM" --preset "$PRESET" --duration-s 0.04 --out "$OUT/fill.mcap" --force --quiet
+"$PYTHON" scripts/peers/fill_from_log.py "$OUT/fill.mcap" --stl "$OUT/box.stl" > "$OUT/fill.in"
+fill_value() { sed -n "1s/.* $1=\([^ ]*\).*/\1/p" "$OUT/fill.in"; }
+APPLES=$(fill_value apples)
+SETTLE_STEPS=$(fill_value settle_steps)
+FILL_VARS=(-var fill "$OUT/fill.in" -var settle_steps "$SETTLE_STEPS"
+  -var box_x "$(fill_value box_x)" -var box_y "$(fill_value box_y)" -var box_z "$(fill_value box_z)")
+echo "# $PRESET: $APPLES apples, settling $SETTLE_STEPS steps; peers on $RANKS MPI rank(s)"
+peer_cmd() { # name: sets CMD to the command that runs the peer's input, from scripts/peers
+  CMD=(env -C scripts/peers)
+  if [ "$RANKS" -gt 1 ]; then CMD+=(mpirun -np "$RANKS"); fi
   case $1 in
-    liggghts) echo "env -C scripts/peers liggghts -in liggghts_signal3.in -log none" ;;
-    lammps) echo "env -C scripts/peers lmp -in lammps_signal3.in -log none" ;;
+    liggghts) CMD+=(liggghts -in liggghts_signal3.in -var box_stl "$OUT/box.stl") ;;
+    lammps) CMD+=(lmp -in lammps_signal3.in) ;;
   esac
+  CMD+=(-log none "${FILL_VARS[@]}")
 }
 echo "## times: what wall_s user_s sys_s"
 for r in $(seq 1 "$ROUNDS"); do
-  timed "fruitdem_log" "$SIM" --preset signal3 --duration-s "$SHAKE_S" --out "$OUT/signal3.mcap" --force --quiet
-  timed "fruitdem_no_log" "$SIM" --preset signal3 --duration-s "$SHAKE_S" --no-log --quiet
+  timed "fruitdem_log" "$SIM" --preset "$PRESET" --duration-s "$SHAKE_S" --out "$OUT/$PRESET.mcap" --force --quiet
+  timed "fruitdem_no_log" "$SIM" --preset "$PRESET" --duration-s "$SHAKE_S" --no-log --quiet
   for p in "${peers[@]}"; do
-    # $(peer_cmd) unquoted: the command is split into its words on purpose
-    timed "$p" $(peer_cmd "$p") -var shake_steps "$SHAKE_STEPS"
+    peer_cmd "$p"
+    timed "$p" "${CMD[@]}" -var shake_steps "$SHAKE_STEPS"
   done
 done
 
 echo "## mean open contacts over $DIAG_S s of shaking (apple-apple, apple-wall)"
-"$SIM" --preset signal3 --duration-s "$DIAG_S" --out "$OUT/diag.mcap" --force --quiet
+"$SIM" --preset "$PRESET" --duration-s "$DIAG_S" --out "$OUT/diag.mcap" --force --quiet
 "$PYTHON" scripts/contact_stats.py "$OUT/diag.mcap" | python3 -c '
 import json, sys
 d = json.load(sys.stdin)
 print("fruitdem %.1f %.1f (contacts with a wall)" % (d["shaking_mean_open_apple_apple"], d["shaking_mean_open_apple_wall"]))'
 for p in "${peers[@]}"; do
-  # thermo columns: step atoms ke 2*apple-apple apples-on-a-wall, every 5000 steps; the
-  # samples of the shaking run (after the settling step 10000) are averaged.
-  $(peer_cmd "$p") -var shake_steps "$DIAG_STEPS" -var diag 1 | awk -v p="$p" '
-    $2 == 83 && $1 ~ /^[0-9]+$/ { if (seen[$1]++ == 0 && $1 > 10000) { s += $4; w += $5; n++ } }
+  # thermo columns: step atoms ke 2*apple-apple apples-on-a-wall, every 101 steps (prime to
+  # the 2,500 steps of a drive period, so that the samples cover every phase; every 5,000
+  # steps, two periods, samples one phase only); the samples of the shaking run (after the
+  # settling) are averaged.
+  peer_cmd "$p"
+  "${CMD[@]}" -var shake_steps "$DIAG_STEPS" -var diag 1 | awk -v p="$p" -v n_apples="$APPLES" -v settle="$SETTLE_STEPS" '
+    $2 == n_apples && $1 ~ /^[0-9]+$/ { if (seen[$1]++ == 0 && $1 > settle) { s += $4; w += $5; n++ } }
     END { if (n == 0) { print p ": no thermo lines"; exit 1 }
           printf "%s %.1f %.1f (apples touching a wall)\n", p, s / n / 2, w / n }'
 done
