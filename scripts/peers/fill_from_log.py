@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
-"""Write the initial fill of a fruitdem log (v1) as LAMMPS / LIGGGHTS input commands, so that the
-peers of scripts/peer_bench.sh start from the same apples as fruitdem: the same number, the same
-radii (/run/info) and the same positions (the first /apples/state message, at t = 0, before the
-settling), shifted from fruitdem's box frame (origin at the centre of the floor) into the peers'
-(floor from 0 to length_x_m, 0 to width_y_m).
+"""Write the initial fill of a fruitdem log (v1 or v2: both carry /run/info, /apples/state and
+/run/shaking_started) as LAMMPS / LIGGGHTS input commands, so that the peers of
+scripts/peer_bench.sh start from the same apples as fruitdem: the same number, the same radii
+(/run/info) and the same positions (the first /apples/state message, at t = 0, before the
+settling), shifted from fruitdem's box frame (origin at the centre of the floor) into the
+peers' (floor from 0 to length_x_m, 0 to width_y_m).
 
     fill_from_log.py LOG.mcap [--density KG_PER_M3] [--stl BOX.stl] > fill.in
 
@@ -25,6 +26,7 @@ Needs the Python packages `mcap` and `mcap-protobuf-support` (tests/python/requi
 import argparse
 import sys
 
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
@@ -55,21 +57,28 @@ def box_stl(lx, ly, lz):
 
 def main(path, density, stl):
     info = state = started = None
-    with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _schema, channel, _message, msg in reader.iter_decoded_messages(
-            topics=["/run/info", "/apples/state", "/run/shaking_started"]
-        ):
-            if channel.topic == "/run/info":
-                info = msg
-            elif channel.topic == "/run/shaking_started":
-                started = msg
-            elif state is None:
-                state = msg
-            if info is not None and state is not None and started is not None:
-                break
+    try:
+        f = open(path, "rb")
+    except OSError as e:
+        sys.exit(f"{path}: {e.strerror}")
+    with f:
+        try:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            for _schema, channel, _message, msg in reader.iter_decoded_messages(
+                topics=["/run/info", "/apples/state", "/run/shaking_started"]
+            ):
+                if channel.topic == "/run/info":
+                    info = msg
+                elif channel.topic == "/run/shaking_started":
+                    started = msg
+                elif state is None:
+                    state = msg
+                if info is not None and state is not None and started is not None:
+                    break
+        except McapError as e:
+            sys.exit(f"{path}: not a readable MCAP log ({type(e).__name__}: {e})")
     if info is None or state is None:
-        sys.exit(f"{path}: no /run/info or no /apples/state message (a fruitdem v1 log with "
+        sys.exit(f"{path}: no /run/info or no /apples/state message (a fruitdem log with "
                  "state output is needed; run fruitdem-sim without --no-log)")
     if started is None:
         sys.exit(f"{path}: no /run/shaking_started message: run until the shaking starts "
