@@ -11,8 +11,8 @@
 #   scripts/peer_bench.sh [OUT_DIR]            (default /tmp/fruitdem-peers)
 #   PRESET=bulk_bin RANKS=2 SHAKE_S=10 ROUNDS=1 scripts/peer_bench.sh /tmp/peers-bulk
 #
-# Environment: PRESET (default signal3; any preset with an open box and the 4 Hz, 1.28 g drive
-# of the peers' inputs: signal3, bulk_bin); RANKS (default 1): MPI ranks of each peer
+# Environment: PRESET (default signal3; any preset with an open box and a vertical sine drive:
+# signal1, signal2, signal3, bulk_bin; the peers get its box, dt and drive); RANKS (default 1): MPI ranks of each peer
 # (`mpirun -np RANKS`); fruitdem uses its own default threads (1 below 1,000 apples, else 2);
 # ROUNDS (default 2); SHAKE_S (default 600) simulated seconds of shaking of the
 # timed runs; DIAG_S (default 20) of the contact counts; PYTHON: a python with mcap and
@@ -44,9 +44,6 @@ SIM="$TARGET/release/fruitdem-sim"
 # shellcheck source=scripts/mcap_python.sh
 . scripts/mcap_python.sh
 mcap_python "$OUT"
-steps() { python3 -c "print(round($1 / 1e-4))"; }
-SHAKE_STEPS=$(steps "$SHAKE_S")
-DIAG_STEPS=$(steps "$DIAG_S")
 
 peers=()
 if command -v liggghts >/dev/null; then peers+=(liggghts); else
@@ -55,7 +52,6 @@ if command -v lmp >/dev/null; then peers+=(lammps); else
   echo "# lmp not found: skipped (install: apt-get install lammps)"; fi
 
 echo "# machine: $(nproc) cores, $(lscpu | sed -n 's/^Model name: *//p'), load average: $(cut -d' ' -f1-3 /proc/loadavg)"
-echo "# commit: $(git rev-parse --short HEAD); $SHAKE_S s of shaking ($SHAKE_STEPS steps), $ROUNDS rounds"
 timed() { # label, command...: prints "label wall_s user_s sys_s"; stops the script on failure
   local label=$1; shift
   if ! /usr/bin/time -o "$OUT/time.txt" -f "%e %U %S" "$@" >/dev/null 2>"$OUT/err.txt"; then
@@ -65,15 +61,21 @@ timed() { # label, command...: prints "label wall_s user_s sys_s"; stops the scr
 }
 # The peers start from fruitdem's own fill (the radii and the positions at t = 0 of this
 # commit's preset), so that all three shake the same random bed; the fill's first line gives
-# the box and the settling steps (`# fill_from_log: apples=N box_x=X ... settle_steps=S`).
+# the box, the settling steps, dt and the drive (`# fill_from_log: apples=N box_x=X ...`).
 "$SIM" --preset "$PRESET" --duration-s 0.04 --out "$OUT/fill.mcap" --force --quiet
 "$PYTHON" scripts/peers/fill_from_log.py "$OUT/fill.mcap" --stl "$OUT/box.stl" > "$OUT/fill.in"
 fill_value() { sed -n "1s/.* $1=\([^ ]*\).*/\1/p" "$OUT/fill.in"; }
 APPLES=$(fill_value apples)
 SETTLE_STEPS=$(fill_value settle_steps)
-FILL_VARS=(-var fill "$OUT/fill.in" -var settle_steps "$SETTLE_STEPS"
-  -var box_x "$(fill_value box_x)" -var box_y "$(fill_value box_y)" -var box_z "$(fill_value box_z)")
-echo "# $PRESET: $APPLES apples, settling $SETTLE_STEPS steps; peers on $RANKS MPI rank(s)"
+DT=$(fill_value dt)
+FILL_VARS=(-var fill "$OUT/fill.in" -var settle_steps "$SETTLE_STEPS" -var dt "$DT"
+  -var box_x "$(fill_value box_x)" -var box_y "$(fill_value box_y)" -var box_z "$(fill_value box_z)"
+  -var amplitude "$(fill_value amplitude)" -var period "$(fill_value period)")
+steps() { python3 -c "print(round($1 / $DT))"; }
+SHAKE_STEPS=$(steps "$SHAKE_S")
+DIAG_STEPS=$(steps "$DIAG_S")
+echo "# commit: $(git rev-parse --short HEAD); $SHAKE_S s of shaking ($SHAKE_STEPS steps), $ROUNDS rounds"
+echo "# $PRESET: $APPLES apples, settling $SETTLE_STEPS steps of $DT s, drive amplitude $(fill_value amplitude) m, period $(fill_value period) s; peers on $RANKS MPI rank(s)"
 peer_cmd() { # name: sets CMD to the command that runs the peer's input, from scripts/peers
   CMD=(env -C scripts/peers)
   if [ "$RANKS" -gt 1 ]; then CMD+=(mpirun -np "$RANKS"); fi

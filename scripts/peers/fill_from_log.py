@@ -6,25 +6,30 @@ scripts/peer_bench.sh start from the same apples as fruitdem: the same number, t
 settling), shifted from fruitdem's box frame (origin at the centre of the floor) into the
 peers' (floor from 0 to length_x_m, 0 to width_y_m).
 
-    fill_from_log.py LOG.mcap [--density KG_PER_M3] [--stl BOX.stl] > fill.in
+    fill_from_log.py LOG.mcap [--stl BOX.stl] > fill.in
 
 The output is one `create_atoms 1 single X Y Z units box` line per apple, then one
-`set atom ID diameter D` per apple and `set group all density RHO` (default 800 kg/m3), read
-by the peers' inputs with `include`. Positions are the log's float32 values, printed with 9
-significant digits. Its first line is a comment that scripts/peer_bench.sh reads for the
-values it passes to the peers with -var:
+`set atom ID diameter D` per apple and `set group all density RHO` (the scenario's
+apples.density_kg_per_m3), read by the peers' inputs with `include`. Positions are the log's
+float32 values, printed with 9 significant digits. Its first line is a comment that
+scripts/peer_bench.sh reads for the values it passes to the peers with -var:
 
-    # fill_from_log: apples=N box_x=X box_y=Y box_z=Z settle_steps=S
+    # fill_from_log: apples=N box_x=X box_y=Y box_z=Z settle_steps=S dt=DT amplitude=A period=P
 
-(the box's inner size in m, and fruitdem's settling time in steps of the log's dt, so that the
-peers settle as long as fruitdem did). `--stl BOX.stl` also writes the box (floor and four
-sides, 10 triangles) as the STL mesh of the LIGGGHTS input. The peers model an open box, so a
-log whose box has a lid or lacks a side is refused.
+the box's inner size (m); fruitdem's settling time in steps of the log's dt (s), so that the
+peers settle as long as fruitdem did; the drive's displacement amplitude A (m, from the
+scenario's acceleration or displacement amplitude, A = a/(2 pi f)^2) and period 1/f (s). The
+peers' drive has no amplitude ramp. `--stl BOX.stl` also writes the box (floor and four sides,
+10 triangles) as the STL mesh of the LIGGGHTS input. The peers model an open box shaken
+vertically by a sine, so a log whose box has a lid or lacks a side, or whose drive is not a
+vertical sine, is refused.
 
 Needs the Python packages `mcap` and `mcap-protobuf-support` (tests/python/requirements.txt).
 """
 import argparse
+import math
 import sys
+import tomllib
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -55,7 +60,22 @@ def box_stl(lx, ly, lz):
     return "\n".join(out) + "\n"
 
 
-def main(path, density, stl):
+def drive_of(scenario):
+    """(amplitude m, period s) of a scenario's vertical sine drive, or an error message."""
+    d = scenario.get("drive", {})
+    if d.get("kind") != "sine":
+        return None, f"drive.kind is {d.get('kind')!r}, not \"sine\""
+    if d.get("axis", "z") != "z":
+        return None, f"drive.axis is {d.get('axis')!r}, not \"z\""
+    f = d["frequency_hz"]
+    if "displacement_amplitude_m" in d:
+        a = d["displacement_amplitude_m"]
+    else:
+        a = d["acceleration_amplitude_m_per_s2"] / (2.0 * math.pi * f) ** 2
+    return (a, 1.0 / f), None
+
+
+def main(path, stl):
     info = state = started = None
     try:
         f = open(path, "rb")
@@ -92,10 +112,17 @@ def main(path, density, stl):
     if sorted(box.walls) != OPEN_BOX:
         sys.exit(f"{path}: the box's walls are {list(box.walls)} (fruitdem.v1.Wall); the peers' "
                  "inputs model an open box: floor and four sides, no lid")
+    scenario = tomllib.loads(info.scenario_toml)
+    drive, err = drive_of(scenario)
+    if err:
+        sys.exit(f"{path}: {err}; the peers' inputs model a vertical sine")
+    amplitude, period = drive
+    density = scenario["apples"]["density_kg_per_m3"]
     dx, dy = 0.5 * box.length_x_m, 0.5 * box.width_y_m
     settle = round(started.time_s / info.dt_s)
     print(f"# fill_from_log: apples={n} box_x={box.length_x_m:.9g} box_y={box.width_y_m:.9g} "
-          f"box_z={box.height_z_m:.9g} settle_steps={settle}")
+          f"box_z={box.height_z_m:.9g} settle_steps={settle} dt={info.dt_s:.9g} "
+          f"amplitude={amplitude:.9g} period={period:.9g}")
     print(f"# {n} apples of {path} at t = 0 (fill_from_log.py), box frame shifted by "
           f"(+{dx:g}, +{dy:g}, 0) m; fruitdem's settling ended at {started.time_s:.9g} s")
     for k in range(n):
@@ -112,7 +139,6 @@ def main(path, density, stl):
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("log")
-    ap.add_argument("--density", type=float, default=800.0, help="kg/m3 (default 800)")
     ap.add_argument("--stl", help="also write the open box as an STL mesh to this file")
     a = ap.parse_args()
-    main(a.log, a.density, a.stl)
+    main(a.log, a.stl)
