@@ -829,9 +829,9 @@ pub fn analyse_path(path: &str, opts: &Options) -> Result<LogAnalysis, AnalyseEr
         let stdin = std::io::stdin();
         return analyse_reader(stdin.lock(), "<stdin>", opts);
     }
-    let file = std::fs::File::open(path).map_err(|source| AnalyseError::Io {
+    let file = std::fs::File::open(path).map_err(|cause| AnalyseError::Io {
         path: path.into(),
-        source,
+        cause,
     })?;
     let mut o = opts.clone();
     o.read.total_bytes = file.metadata().ok().map(|m| m.len());

@@ -5,12 +5,13 @@ use crate::model::toml_file::ModelError;
 #[derive(Debug, thiserror::Error)]
 pub enum AnalyseError {
     /// The input could not be opened or read.
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}: {cause}")]
     Io {
         /// The input.
         path: String,
-        /// The cause.
-        source: std::io::Error,
+        /// The OS error (in the message; not repeated as `Error::source`, which would print it
+        /// twice in an error chain).
+        cause: std::io::Error,
     },
     /// The input does not start with the MCAP magic.
     #[error("{path} is not an MCAP file (no MCAP magic at its start); give a fruitdem-sim log")]

@@ -383,10 +383,10 @@ fn consume(
                 outcome.reached_end = true;
                 break;
             }
-            Batch::Io(source) => {
+            Batch::Io(cause) => {
                 return Err(AnalyseError::Io {
                     path: name.into(),
-                    source,
+                    cause,
                 })
             }
             Batch::Error { message, magic } => {

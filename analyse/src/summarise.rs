@@ -84,9 +84,9 @@ fn read_manifest(dir: &Path) -> Result<ManifestFile, AnalyseError> {
                 dir.display()
             ),
         })?;
-    let text = std::fs::read_to_string(path).map_err(|source| AnalyseError::Io {
+    let text = std::fs::read_to_string(path).map_err(|cause| AnalyseError::Io {
         path: path.display().to_string(),
-        source,
+        cause,
     })?;
     let m: ManifestFile = serde_json::from_str(&text).map_err(|e| AnalyseError::Options {
         option: "--group-by manifest",
@@ -281,9 +281,9 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<String>, AnalyseError> {
     let mut out = Vec::new();
     for p in inputs {
         if p.is_dir() {
-            let rd = std::fs::read_dir(p).map_err(|source| AnalyseError::Io {
+            let rd = std::fs::read_dir(p).map_err(|cause| AnalyseError::Io {
                 path: p.display().to_string(),
-                source,
+                cause,
             })?;
             let mut files: Vec<PathBuf> = rd
                 .filter_map(|e| e.ok().map(|e| e.path()))

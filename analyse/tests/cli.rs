@@ -50,6 +50,31 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// The OS error of a missing input is in the message exactly once (not repeated by the error
+/// chain).
+fn assert_os_error_once(err: &str) {
+    let os = std::io::Error::from(std::io::ErrorKind::NotFound).to_string();
+    let n = err.matches("(os error 2)").count();
+    assert_eq!(n, 1, "the OS error should appear once ({os}): {err}");
+}
+
+#[test]
+fn missing_model_file_and_summarise_input_name_the_path_and_the_os_error_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = write(dir.path(), "run.mcap", &log_with(&[40.0], "box", true));
+    let model = dir.path().join("no-such-model.toml");
+    let out = run(&[s(&log), "--model", s(&model)]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no-such-model.toml"), "{err}");
+    assert_os_error_once(&err);
+    let out = run(&["summarise", s(&dir.path().join("no-such-dir"))]);
+    assert_ne!(out.status.code(), Some(0));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no-such-dir"), "{err}");
+    assert_os_error_once(&err);
+}
+
 #[test]
 fn exit_0_and_json_field_names() {
     let dir = tempfile::tempdir().unwrap();
@@ -147,7 +172,9 @@ fn exit_1_on_bad_files() {
     );
     let out = run(&[s(&dir.path().join("missing.mcap"))]);
     assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("missing.mcap"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("missing.mcap"), "{err}");
+    assert_os_error_once(&err);
     let mut info = run_info(&[R], 0.0);
     info.schema_version = 9;
     let mut b = LogBuilder::new();

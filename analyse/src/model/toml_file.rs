@@ -6,12 +6,13 @@ use std::path::Path;
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
     /// The file could not be read.
-    #[error("cannot read model file {path}: {source}")]
+    #[error("cannot read model file {path}: {cause}")]
     Io {
         /// The model file.
         path: String,
-        /// The cause.
-        source: std::io::Error,
+        /// The OS error (in the message; not repeated as `Error::source`, which would print it
+        /// twice in an error chain).
+        cause: std::io::Error,
     },
     /// TOML syntax, unknown key or wrong type.
     #[error("model file {path}: {message}\n  fix: start from `fruitdem-analyse model write paper` and keep its keys")]
@@ -103,9 +104,9 @@ pub fn parse_model(text: &str, path: &str) -> Result<Model, ModelError> {
 /// Read a model file.
 pub fn load_model_file(path: &Path) -> Result<Model, ModelError> {
     let shown = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+    let text = std::fs::read_to_string(path).map_err(|cause| ModelError::Io {
         path: shown.clone(),
-        source,
+        cause,
     })?;
     parse_model(&text, &shown)
 }
