@@ -68,14 +68,16 @@ fill_value() { sed -n "1s/.* $1=\([^ ]*\).*/\1/p" "$OUT/fill.in"; }
 APPLES=$(fill_value apples)
 SETTLE_STEPS=$(fill_value settle_steps)
 DT=$(fill_value dt)
+AMPLITUDE=$(fill_value amplitude)
+PERIOD=$(fill_value period)
 FILL_VARS=(-var fill "$OUT/fill.in" -var settle_steps "$SETTLE_STEPS" -var dt "$DT"
   -var box_x "$(fill_value box_x)" -var box_y "$(fill_value box_y)" -var box_z "$(fill_value box_z)"
-  -var amplitude "$(fill_value amplitude)" -var period "$(fill_value period)")
+  -var amplitude "$AMPLITUDE" -var period "$PERIOD")
 steps() { python3 -c "print(round($1 / $DT))"; }
 SHAKE_STEPS=$(steps "$SHAKE_S")
 DIAG_STEPS=$(steps "$DIAG_S")
 echo "# commit: $(git rev-parse --short HEAD); $SHAKE_S s of shaking ($SHAKE_STEPS steps), $ROUNDS rounds"
-echo "# $PRESET: $APPLES apples, settling $SETTLE_STEPS steps of $DT s, drive amplitude $(fill_value amplitude) m, period $(fill_value period) s; peers on $RANKS MPI rank(s)"
+echo "# $PRESET: $APPLES apples, settling $SETTLE_STEPS steps of $DT s, drive amplitude $AMPLITUDE m, period $PERIOD s; peers on $RANKS MPI rank(s)"
 peer_cmd() { # name: sets CMD to the command that runs the peer's input, from scripts/peers
   CMD=(env -C scripts/peers)
   if [ "$RANKS" -gt 1 ]; then CMD+=(mpirun -np "$RANKS"); fi

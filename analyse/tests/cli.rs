@@ -53,9 +53,8 @@ fn s(p: &Path) -> &str {
 /// The OS error of a missing input is in the message exactly once (not repeated by the error
 /// chain).
 fn assert_os_error_once(err: &str) {
-    let os = std::io::Error::from(std::io::ErrorKind::NotFound).to_string();
     let n = err.matches("(os error 2)").count();
-    assert_eq!(n, 1, "the OS error should appear once ({os}): {err}");
+    assert_eq!(n, 1, "the OS error should appear once: {err}");
 }
 
 #[test]
