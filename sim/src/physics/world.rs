@@ -377,7 +377,8 @@ pub struct World {
     hyst: Hysteresis,
     settings: StepSettings,
     /// Storage of open contacts, one slab per chunk of apples (`bounds`): the contact of apple
-    /// i (its first body) lives in the chunk of i; slots are reused through the chunk's `free`.
+    /// i (its first body) lives in the chunk of i; slots are reused through the chunk's `free`
+    /// and renumbered in walk order at every neighbour-list rebuild ([`World::compact_slabs`]).
     /// One chunk on the serial path, one per thread on the parallel one.
     /// Each chunk on cache lines of its own ([`CachePadded`]): every thread writes its chunk's
     /// `Vec` lengths and counters at every contact, and with two chunks on one cache line the
@@ -1237,6 +1238,7 @@ impl World {
             self.prev_slot = prev_slot;
         }
         self.rebuild_wall_mask();
+        self.compact_slabs();
         self.pos_at_build.copy_from_slice(&self.pos);
         self.box_z_at_build = self.box_pose.z_m;
         self.need_rebuild = false;
@@ -1825,6 +1827,8 @@ struct Chunk {
     slab: Vec<Contact>,
     /// Free slots of `slab`.
     free: Vec<u32>,
+    /// The previous slab's buffer, reused by [`World::compact_slabs`].
+    spare: Vec<Contact>,
     /// This step's open contacts of the chunk's apples, in walk order.
     active: Vec<Active>,
     /// This step's messages of the chunk's apples, in walk order (Begin ids not yet set).
@@ -2149,6 +2153,39 @@ impl World {
         }
         self.chunks = new;
         self.mark_inbound();
+    }
+
+    /// Renumber the slots of every chunk's open contacts in walk order (each apple's walls,
+    /// then its pairs in list order), so that the contact laws, which visit the contacts in
+    /// walk order, read their states one after the other instead of scattered over the slab
+    /// by the free list. Slots decide only where a state is stored, never the results.
+    fn compact_slabs(&mut self) {
+        let n = self.len();
+        if self.nlist.start.len() != n + 1 {
+            return;
+        }
+        for c in 0..self.chunks.len() {
+            let (lo, hi) = (self.bounds[c], self.bounds[c + 1]);
+            let ch = &mut *self.chunks[c];
+            let mut new = std::mem::take(&mut ch.spare);
+            new.clear();
+            let old = &ch.slab;
+            let mut move_slot = |sl: &mut u32| {
+                if *sl != NONE {
+                    new.push(old[*sl as usize]);
+                    *sl = (new.len() - 1) as u32;
+                }
+            };
+            for sl in &mut self.wall_slot[6 * lo..6 * hi] {
+                move_slot(sl);
+            }
+            let (a, b) = (self.nlist.start[lo] as usize, self.nlist.start[hi] as usize);
+            for sl in &mut self.pair_slot[a..b] {
+                move_slot(sl);
+            }
+            ch.spare = std::mem::replace(&mut ch.slab, new);
+            ch.free.clear();
+        }
     }
 
     /// Mark the apples that a neighbour-list pair (i, x) with i in an earlier chunk reaches.
@@ -2823,4 +2860,63 @@ fn accumulate_chunk(
     }
     ch.pos_sum = pos_sum;
     ch.ke_sum = ke_sum;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The slots of the open contacts of chunk `c` in walk order (walls, then pairs, apple by
+    /// apple).
+    fn walk_slots(w: &World, c: usize) -> Vec<u32> {
+        let (lo, hi) = (w.bounds[c], w.bounds[c + 1]);
+        let (a, b) = (w.nlist.start[lo] as usize, w.nlist.start[hi] as usize);
+        w.wall_slot[6 * lo..6 * hi]
+            .iter()
+            .chain(&w.pair_slot[a..b])
+            .copied()
+            .filter(|&s| s != NONE)
+            .collect()
+    }
+
+    /// After many contacts have opened and closed (so that the free lists have scattered the
+    /// slots), [`World::compact_slabs`] stores every chunk's open contacts in walk order with
+    /// no holes, and changes no contact's state; on one chunk and on two.
+    #[test]
+    fn compaction_puts_the_contacts_in_walk_order_and_changes_none() {
+        let s = crate::scenario::preset("signal3").unwrap();
+        let apples = crate::run::initial_apples(&s).unwrap();
+        for threads in [1usize, 2] {
+            let mut w = World::new(&s, &apples);
+            w.parallel_min_apples = if threads == 1 { usize::MAX } else { 0 };
+            w.set_threads(Some(threads)).unwrap();
+            // The apples fall from their fill into a bed: contacts open and close throughout.
+            for _ in 0..3000 {
+                w.step().unwrap();
+            }
+            assert_eq!(w.chunks.len(), threads);
+            let scattered = (0..threads).any(|c| {
+                let slots = walk_slots(&w, c);
+                !w.chunks[c].free.is_empty() || slots.windows(2).any(|p| p[1] != p[0] + 1)
+            });
+            assert!(
+                scattered,
+                "{threads} thread(s): the slots were never scattered"
+            );
+            let before = w.contacts();
+            assert!(before.len() > 50, "only {} open contacts", before.len());
+            w.compact_slabs();
+            let mut total = 0;
+            for c in 0..threads {
+                let slots = walk_slots(&w, c);
+                let k = slots.len() as u32;
+                assert_eq!(slots, (0..k).collect::<Vec<_>>(), "chunk {c}");
+                assert_eq!(w.chunks[c].slab.len(), slots.len(), "chunk {c}");
+                assert!(w.chunks[c].free.is_empty(), "chunk {c}");
+                total += slots.len();
+            }
+            assert_eq!(total, before.len());
+            assert_eq!(w.contacts(), before);
+        }
+    }
 }
