@@ -378,7 +378,8 @@ pub struct World {
     settings: StepSettings,
     /// Storage of open contacts, one slab per chunk of apples (`bounds`): the contact of apple
     /// i (its first body) lives in the chunk of i; slots are reused through the chunk's `free`
-    /// and renumbered in walk order at every neighbour-list rebuild ([`World::compact_slabs`]).
+    /// and renumbered in the laws' visiting order at every neighbour-list rebuild
+    /// ([`World::compact_slabs`]).
     /// One chunk on the serial path, one per thread on the parallel one.
     /// Each chunk on cache lines of its own ([`CachePadded`]): every thread writes its chunk's
     /// `Vec` lengths and counters at every contact, and with two chunks on one cache line the
@@ -2155,10 +2156,12 @@ impl World {
         self.mark_inbound();
     }
 
-    /// Renumber the slots of every chunk's open contacts in walk order (each apple's walls,
-    /// then its pairs in list order), so that the contact laws, which visit the contacts in
-    /// walk order, read their states one after the other instead of scattered over the slab
-    /// by the free list. Slots decide only where a state is stored, never the results.
+    /// Renumber the slots of every chunk's open contacts: first its wall contacts (apple by
+    /// apple, walls in index order), then its pair contacts (in list order). The contact laws
+    /// walk apple by apple, each apple's walls then its pairs, so they then read the wall
+    /// states and the pair states as two streams in memory order, instead of at slots
+    /// scattered over the slab by the free list. Slots decide only where a state is stored,
+    /// never the results.
     fn compact_slabs(&mut self) {
         let n = self.len();
         if self.nlist.start.len() != n + 1 {
@@ -2866,8 +2869,8 @@ fn accumulate_chunk(
 mod tests {
     use super::*;
 
-    /// The slots of the open contacts of chunk `c` in walk order (walls, then pairs, apple by
-    /// apple).
+    /// The slots of the open contacts of chunk `c`: its wall contacts apple by apple, then
+    /// its pair contacts in list order (the order [`World::compact_slabs`] gives them).
     fn walk_slots(w: &World, c: usize) -> Vec<u32> {
         let (lo, hi) = (w.bounds[c], w.bounds[c + 1]);
         let (a, b) = (w.nlist.start[lo] as usize, w.nlist.start[hi] as usize);
@@ -2880,10 +2883,11 @@ mod tests {
     }
 
     /// After many contacts have opened and closed (so that the free lists have scattered the
-    /// slots), [`World::compact_slabs`] stores every chunk's open contacts in walk order with
-    /// no holes, and changes no contact's state; on one chunk and on two.
+    /// slots), [`World::compact_slabs`] stores every chunk's wall contacts and then its pair
+    /// contacts in the order the laws visit them, with no holes, and changes no contact's
+    /// state; on one chunk and on two.
     #[test]
-    fn compaction_puts_the_contacts_in_walk_order_and_changes_none() {
+    fn compaction_puts_walls_then_pairs_in_visiting_order_and_changes_none() {
         let s = crate::scenario::preset("signal3").unwrap();
         let apples = crate::run::initial_apples(&s).unwrap();
         for threads in [1usize, 2] {
