@@ -2871,7 +2871,7 @@ mod tests {
 
     /// The slots of the open contacts of chunk `c`: its wall contacts apple by apple, then
     /// its pair contacts in list order (the order [`World::compact_slabs`] gives them).
-    fn walk_slots(w: &World, c: usize) -> Vec<u32> {
+    fn stored_order_slots(w: &World, c: usize) -> Vec<u32> {
         let (lo, hi) = (w.bounds[c], w.bounds[c + 1]);
         let (a, b) = (w.nlist.start[lo] as usize, w.nlist.start[hi] as usize);
         w.wall_slot[6 * lo..6 * hi]
@@ -2900,7 +2900,7 @@ mod tests {
             }
             assert_eq!(w.chunks.len(), threads);
             let scattered = (0..threads).any(|c| {
-                let slots = walk_slots(&w, c);
+                let slots = stored_order_slots(&w, c);
                 !w.chunks[c].free.is_empty() || slots.windows(2).any(|p| p[1] != p[0] + 1)
             });
             assert!(
@@ -2912,7 +2912,7 @@ mod tests {
             w.compact_slabs();
             let mut total = 0;
             for c in 0..threads {
-                let slots = walk_slots(&w, c);
+                let slots = stored_order_slots(&w, c);
                 let k = slots.len() as u32;
                 assert_eq!(slots, (0..k).collect::<Vec<_>>(), "chunk {c}");
                 assert_eq!(w.chunks[c].slab.len(), slots.len(), "chunk {c}");
