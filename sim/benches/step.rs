@@ -332,11 +332,15 @@ fn settled_like_run(mut w: World, s: &Scenario) -> World {
     w
 }
 
-/// Step `w` `steps` times, discarding events.
+/// Step `w` `steps` times, discarding events: in calls of [`World::step_many`] of up to 400
+/// steps (a state message's worth at 25 Hz and dt = 1e-4 s), as a run does while shaking.
 fn advance(w: &mut World, steps: u64) {
-    for _ in 0..steps {
-        w.step().expect("stable");
+    let mut left = steps;
+    while left > 0 {
+        let k = left.min(400);
+        w.step_many(k).expect("stable");
         w.events.clear();
+        left -= k;
     }
 }
 

@@ -386,13 +386,20 @@ pub fn run_with_options(
             interrupted = true;
             break;
         }
+        // While shaking, the steps up to the next state message or progress report go in one
+        // call (the same bytes as one step at a time; the parallel step then keeps its threads
+        // from step to step); while settling, the criterion looks at every step.
+        let mut batch = 1;
         if shaking_start.is_some() {
             if phase_steps_left == 0 {
                 break;
             }
-            phase_steps_left -= 1;
+            let to_state = state_every - world.steps % state_every;
+            let to_progress = PROGRESS_EVERY_STEPS - world.steps % PROGRESS_EVERY_STEPS;
+            batch = phase_steps_left.min(to_state).min(to_progress);
+            phase_steps_left -= batch;
         }
-        let res = world.step();
+        let res = world.step_many(batch);
         drain(&mut world, sink)?;
         if let Err(e) = res {
             failure = Some(SimError::Unstable {

@@ -281,3 +281,117 @@ fn switching_the_thread_count_mid_run_changes_nothing() {
     assert_eq!(serial.kinetic_energy_j(), switched.kinetic_energy_j());
     assert_eq!(serial.contacts(), switched.contacts());
 }
+
+/// Everything two worlds must agree on after the same steps.
+fn assert_same_world(a: &World, b: &World, what: &str) {
+    assert_eq!((a.steps, a.time_s), (b.steps, b.time_s), "{what}: clock");
+    assert_eq!(a.box_pose, b.box_pose, "{what}: box pose");
+    assert_eq!(a.pos, b.pos, "{what}: positions");
+    assert_eq!(a.vel, b.vel, "{what}: velocities");
+    assert_eq!(a.omega, b.omega, "{what}: angular velocities");
+    assert_eq!(a.quat, b.quat, "{what}: orientations");
+    assert_eq!(a.force, b.force, "{what}: forces");
+    assert_eq!(a.torque, b.torque, "{what}: torques");
+    assert_eq!(a.kinetic_energy_j(), b.kinetic_energy_j(), "{what}");
+    assert_eq!(a.contacts(), b.contacts(), "{what}: open contacts");
+    assert_eq!(a.open_contact_count(), b.open_contact_count(), "{what}");
+    assert_eq!(
+        (a.contacts_begun, a.peaks_emitted, a.rebuilds),
+        (b.contacts_begun, b.peaks_emitted, b.rebuilds),
+        "{what}: contacts begun, peaks, rebuilds"
+    );
+}
+
+/// `World::step_many` runs its steps in parallel regions from neighbour-list rebuild to
+/// rebuild, with the contact ids, the messages and the finiteness test inside them: batches of
+/// uneven length on 2 and 3 threads (the box shaken from the start, so that every step has
+/// its own walls) give the messages and state of one serial step at a time. Mutation check
+/// (2026-12-21): taking the wall planes of a region's first step for all its steps makes it
+/// fail.
+#[test]
+fn many_steps_at_once_are_the_steps_one_at_a_time() {
+    let s = scenario();
+    let apples = initial_apples(&s).unwrap();
+    let steps = 4000u64;
+    let mut serial = World::new(&s, &apples);
+    serial.parallel_min_apples = usize::MAX;
+    serial.drive.start_s = 0.0;
+    for _ in 0..steps {
+        serial.step().unwrap();
+    }
+    let ev_serial = encode(&std::mem::take(&mut serial.events));
+    assert!(
+        serial.rebuilds > 20,
+        "too few rebuilds: {}",
+        serial.rebuilds
+    );
+    for threads in [2usize, 3] {
+        let mut w = World::new(&s, &apples);
+        w.parallel_min_apples = 0;
+        w.drive.start_s = 0.0;
+        w.set_threads(Some(threads)).unwrap();
+        let (mut done, mut batch) = (0u64, 1u64);
+        while done < steps {
+            let b = batch.min(steps - done);
+            w.step_many(b).unwrap();
+            done += b;
+            batch = batch * 7 % 503 + 1;
+        }
+        let ev = encode(&std::mem::take(&mut w.events));
+        assert!(ev.len() > 1000, "too few messages: {}", ev.len());
+        assert_eq!(first_difference(&ev_serial, &ev), None, "{threads} threads");
+        assert_same_world(&serial, &w, &format!("{threads} threads"));
+    }
+}
+
+/// A step that fails in the middle of `World::step_many` ends it there, with the error, the
+/// messages and the state of the serial step: an excessive overlap (the allowed overlap made
+/// small, so that the falling apples exceed it), and a non-finite angular velocity given to
+/// one apple (the second half kick's sums are then not finite, and the step looks for the
+/// apple).
+#[test]
+fn a_failing_step_ends_many_steps_where_one_step_at_a_time_would() {
+    for case in ["overlap", "non-finite"] {
+        let mut s = scenario();
+        if case == "overlap" {
+            s.contact.max_overlap_fraction = 0.06;
+        }
+        let apples = initial_apples(&s).unwrap();
+        let mut serial = World::new(&s, &apples);
+        serial.parallel_min_apples = usize::MAX;
+        let mut par = World::new(&s, &apples);
+        par.parallel_min_apples = 0;
+        par.set_threads(Some(2)).unwrap();
+        if case == "non-finite" {
+            for _ in 0..1500 {
+                serial.step().unwrap();
+            }
+            par.step_many(1500).unwrap();
+            // An apple of the second chunk.
+            serial.omega[250].x = f64::NAN;
+            par.omega[250].x = f64::NAN;
+        }
+        let failed = (0..6000).find_map(|_| serial.step().err());
+        let failed = failed.unwrap_or_else(|| panic!("{case}: the serial step never failed"));
+        let err = par.step_many(6000).expect_err(case);
+        assert_eq!(err.what, failed.what, "{case}");
+        let want = if case == "overlap" {
+            "overlap"
+        } else {
+            "apple 250 has a non-finite"
+        };
+        assert!(failed.what.contains(want), "{case}: {}", failed.what);
+        let (a, b) = (encode(&serial.events), encode(&par.events));
+        // Some parallel regions must have ended at a rebuild before the failing one.
+        assert!(serial.rebuilds >= 3, "{case}: {} rebuilds", serial.rebuilds);
+        assert!(a.len() > 100, "{case}: too few messages: {}", a.len());
+        assert_eq!(first_difference(&a, &b), None, "{case}");
+        assert_eq!(
+            (serial.steps, serial.time_s),
+            (par.steps, par.time_s),
+            "{case}"
+        );
+        assert_eq!(serial.pos, par.pos, "{case}");
+        assert_eq!(serial.contacts(), par.contacts(), "{case}");
+    }
+}

@@ -20,23 +20,27 @@
 //! step walks apples in index order, for each apple its walls (floor, x−, x+, y−, y+, lid) and
 //! then its neighbours j > i in ascending order, so all events come out in a deterministic order.
 //!
-//! Threads: with at least [`World::parallel_min_apples`] apples and more than one thread, a step
-//! runs on the calling thread and the world's own rayon pool (one scope per step, two on a step
-//! that rebuilds the neighbour list), each thread working on a contiguous chunk of apples with a spin barrier
-//! between the phases: (1) half kick and drift of its apples; barrier (if any apple moved more
-//! than half the skin, the scope ends, the list is rebuilt (its rows in parallel) and a second
-//! scope does the rest); (2) detection of its apples' contacts in walk order, with their Begin/End
+//! Threads: with at least [`World::parallel_min_apples`] apples and more than one thread, steps
+//! run on the calling thread and the world's own rayon pool, in one rayon scope from
+//! neighbour-list rebuild to rebuild when the caller asks for several steps at once
+//! ([`World::step_many`]; one per step with [`World::step`]), each thread working on a
+//! contiguous chunk of apples with a spin barrier between the phases of each step: (1) half
+//! kick and drift of its apples; barrier (if any apple moved more than half the skin, the scope
+//! ends, the list is rebuilt (its rows in parallel) and a new scope goes on from the
+//! detection); (2) detection of its apples' contacts in walk order, with their Begin/End
 //! messages into a chunk buffer, and their contact laws (each contact's state lives in the slab
-//! of its first apple's chunk, so a thread touches only its own); barrier; (3) the force and
-//! torque sums of its apples in exactly the serial walk order (for apple x: the pairs (i, x),
-//! i < x ascending — those with i in an earlier chunk from that chunk's list of cross-chunk
-//! pairs — then its own walls and pairs), then the second half kick. The chunk buffers are then
-//! concatenated in chunk order (contact ids are given there) and the kinetic energy is summed in
-//! apple order, so the messages and the trajectory are the same bytes for any number of
-//! threads and any chunk bounds (see [`World::set_threads`]). The chunk bounds follow the work
-//! (apples and open contacts) at each rebuild. Arrays that one phase writes per chunk and the
-//! next reads whole are split per chunk behind uncontended `RwLock`s, so there is no `unsafe` in
-//! them.
+//! of its first apple's chunk, so a thread touches only its own); barrier; (3) contact ids for
+//! the contacts begun (chunk after chunk, each in walk order), the force and torque sums of its
+//! apples in exactly the serial walk order (for apple x: the pairs (i, x), i < x ascending —
+//! those with i in an earlier chunk from that chunk's list of cross-chunk pairs — then its own
+//! walls and pairs), then the second half kick; barrier; thread 0 appends the chunk buffers to
+//! the world's messages in chunk order, and a chunk's excessive overlap or non-finite sums end
+//! the scope for the serial step's error test. The kinetic energy is summed in apple order when
+//! asked for, so the messages and the trajectory are the same bytes for any number of threads,
+//! any chunk bounds and any batching of the steps (see [`World::set_threads`]). The chunk
+//! bounds follow the work (apples and open contacts) at each rebuild. Arrays that one phase
+//! writes per chunk and the next reads whole are split per chunk behind uncontended `RwLock`s,
+//! so there is no `unsafe` in them.
 //!
 //! CPU features: the four parts of the serial step (kick and drift, detection, contact laws,
 //! second kick) exist twice, as baseline x86-64 code and as clones compiled for
@@ -443,6 +447,8 @@ pub struct World {
     ke_of: Vec<f64>,
     /// Indices into `active` of this step's confirmed peaks.
     peak_at: Vec<u32>,
+    /// The clocks of the steps of [`World::step_many`] (parallel path).
+    clocks: Vec<Clock>,
 }
 
 /// The per-apple constants of the two half kicks, packed so that their loops read one array for
@@ -470,6 +476,46 @@ struct KickDrift {
     shift: V3,
     ga: V3,
     renorm: bool,
+}
+
+/// The constants of [`KickDrift`] that stay the same from step to step until the next
+/// neighbour-list rebuild.
+#[derive(Clone, Copy)]
+struct KickBase {
+    dt: f64,
+    half_skin2: f64,
+    ga: V3,
+    /// Box height at the last rebuild (m).
+    z_at_build: f64,
+}
+
+impl KickBase {
+    /// The constants of the step of clock `c`.
+    #[inline]
+    fn at(&self, c: &Clock) -> KickDrift {
+        // Verlet criterion on displacements relative to the box: a displacement common to all
+        // apples changes no pair distance, and wall contacts are tested every step.
+        KickDrift {
+            dt: self.dt,
+            hdt: 0.5 * self.dt,
+            half_skin2: self.half_skin2,
+            shift: V3::new(0.0, 0.0, c.pose.z_m - self.z_at_build),
+            ga: self.ga,
+            renorm: c.renorm,
+        }
+    }
+}
+
+/// The clock of one step: its number, time, box pose and wall planes, and whether it
+/// renormalises the orientations.
+#[derive(Debug, Clone, Copy)]
+struct Clock {
+    steps: u64,
+    time_s: f64,
+    pose: BoxPose,
+    renorm: bool,
+    /// See [`World::wall_planes`].
+    planes: [(V3, f64); 6],
 }
 
 impl KickDrift {
@@ -897,6 +943,7 @@ impl World {
             staged: Vec::new(),
             ke_of: Vec::new(),
             peak_at: Vec::new(),
+            clocks: Vec::new(),
         };
         w.kin = (0..n)
             .map(|i| Kin {
@@ -1049,42 +1096,73 @@ impl World {
 
     /// Advance one time step. Events go to [`World::events`].
     pub fn step(&mut self) -> Result<(), Instability> {
-        let dt = self.dt_s;
-        let hdt = 0.5 * dt;
-        let half_skin2 = {
-            let h = 0.5 * self.settings.skin_m;
-            h * h
-        };
-        // Orientations are renormalised every `RENORMALISE_EVERY` steps (rounding drift of a
-        // product of unit quaternions is ~1e-16 per step).
-        let renorm = self.steps.is_multiple_of(RENORMALISE_EVERY);
-        self.steps += 1;
-        self.time_s = self.steps as f64 * dt;
-        self.box_pose = self.drive.pose(self.time_s);
-        // Verlet criterion on displacements relative to the box: a displacement common to all
-        // apples changes no pair distance, and wall contacts are tested every step.
-        let shift = V3::new(0.0, 0.0, self.box_pose.z_m - self.box_z_at_build);
-        let ga = V3::new(0.0, 0.0, -self.gravity_m_per_s2) + self.body_acceleration_m_per_s2;
+        self.step_many(1)
+    }
+
+    /// Advance `k` time steps: the same state and events, bit for bit, as `k` calls of
+    /// [`World::step`], stopping at the first step that fails. The parallel step runs them in
+    /// as few parallel regions as the neighbour-list rebuilds allow (one from rebuild to
+    /// rebuild), so that its threads wait for each other at spin barriers between the steps
+    /// instead of going back to the pool and being woken again at every step.
+    pub fn step_many(&mut self, k: u64) -> Result<(), Instability> {
         let n = self.pos.len();
-        let kd = KickDrift {
-            dt,
-            hdt,
-            half_skin2,
-            shift,
-            ga,
-            renorm,
-        };
-        if n >= self.parallel_min_apples && self.threads() > 1 {
+        if k > 0 && n >= self.parallel_min_apples && self.threads() > 1 {
             if let Some(pool) = self.ensure_pool() {
                 // The calling thread works on chunk 0 next to the pool's threads; if it is one
                 // of them (stepping inside the pool), the step is a broadcast to them.
                 let inside = pool.current_thread_index().is_some();
                 let t = pool.current_num_threads() + usize::from(!inside);
                 if t > 1 {
-                    return self.step_parallel(&kd, &pool, t, inside);
+                    return self.steps_parallel(k, &pool, t, inside);
                 }
             }
         }
+        for _ in 0..k {
+            self.step_serial()?;
+        }
+        Ok(())
+    }
+
+    /// The clock of the step that follows step number `steps`.
+    fn clock_after(&self, steps: u64) -> Clock {
+        let next = steps + 1;
+        let time_s = next as f64 * self.dt_s;
+        let pose = self.drive.pose(time_s);
+        Clock {
+            steps: next,
+            time_s,
+            pose,
+            // Orientations are renormalised every `RENORMALISE_EVERY` steps (rounding drift of
+            // a product of unit quaternions is ~1e-16 per step).
+            renorm: steps.is_multiple_of(RENORMALISE_EVERY),
+            planes: self.wall_planes_at(pose),
+        }
+    }
+
+    /// Set the world's step number, time and box pose to those of `c`.
+    fn set_clock(&mut self, c: &Clock) {
+        self.steps = c.steps;
+        self.time_s = c.time_s;
+        self.box_pose = c.pose;
+    }
+
+    /// The parts of the first half kick's constants that stay the same until the next rebuild.
+    fn kick_base(&self) -> KickBase {
+        let h = 0.5 * self.settings.skin_m;
+        KickBase {
+            dt: self.dt_s,
+            half_skin2: h * h,
+            ga: V3::new(0.0, 0.0, -self.gravity_m_per_s2) + self.body_acceleration_m_per_s2,
+            z_at_build: self.box_z_at_build,
+        }
+    }
+
+    /// One serial step.
+    fn step_serial(&mut self) -> Result<(), Instability> {
+        let c = self.clock_after(self.steps);
+        self.set_clock(&c);
+        let kd = self.kick_base().at(&c);
+        let hdt = kd.hdt;
         if self.chunks.len() != 1 {
             self.repartition(1);
         }
@@ -1249,7 +1327,11 @@ impl World {
     /// The planes n·x = offset of the walls (n into the box) at the current box pose, indexed
     /// like `walls`.
     fn wall_planes(&self) -> [(V3, f64); 6] {
-        let pose = self.box_pose;
+        self.wall_planes_at(self.box_pose)
+    }
+
+    /// [`World::wall_planes`] at box pose `pose`.
+    fn wall_planes_at(&self, pose: BoxPose) -> [(V3, f64); 6] {
         let mut planes = [(V3::zeros(), 0.0); 6];
         for (wi, w) in self.walls.iter().enumerate() {
             planes[wi] = match w {
@@ -1844,9 +1926,10 @@ struct Chunk {
     out: Vec<Out>,
     /// Index into `active` of the first excessive overlap of this step.
     bad: Option<usize>,
-    /// Contacts opened and closed this step.
+    /// Contacts opened and closed, and Peak messages sent, in this parallel region.
     opened: usize,
     closed: usize,
+    peak_msgs: u64,
     /// Sum of the position components of the chunk's apples (finiteness test).
     pos_sum: f64,
     /// Sum of m·v² + I·ω² of the chunk's apples (finiteness test only: the kinetic energy
@@ -2061,6 +2144,7 @@ struct Own<'a> {
 }
 
 /// What every thread of the parallel step reads.
+#[derive(Clone, Copy)]
 struct Shared<'a> {
     bounds: &'a [usize],
     /// First neighbour-list index of each chunk (`nlist.start[bounds[c]]`).
@@ -2292,62 +2376,68 @@ impl World {
         }
     }
 
-    /// One step on `t` threads (see the module documentation): one rayon scope per
-    /// step (two when the neighbour list is rebuilt), each thread working on its chunk of
-    /// apples with a spin barrier between the phases.
-    fn step_parallel(
+    /// `k` steps on `t` threads (see the module documentation): one rayon scope from
+    /// neighbour-list rebuild to rebuild, each thread working on its chunk of apples with spin
+    /// barriers between the phases of each step (see [`World::region`]).
+    fn steps_parallel(
         &mut self,
-        kd: &KickDrift,
+        k: u64,
         pool: &rayon::ThreadPool,
         t: usize,
         inside: bool,
     ) -> Result<(), Instability> {
         self.repartition(t);
-        if self.region(kd, true, pool, inside) {
-            self.rebuild_neighbours(Some((pool, t)));
-            self.rebalance();
-            self.mark_inbound();
-            self.region(kd, false, pool, inside);
+        let mut clocks = std::mem::take(&mut self.clocks);
+        clocks.clear();
+        let s0 = self.steps;
+        clocks.extend((0..k).map(|j| self.clock_after(s0 + j)));
+        let mut res = Ok(());
+        let (mut s, mut k1) = (0, true);
+        while s < clocks.len() {
+            let stop = self.region(&clocks[s..], k1, pool, inside);
+            match stop {
+                Stop::Done => {
+                    self.set_clock(&clocks[clocks.len() - 1]);
+                    s = clocks.len();
+                }
+                Stop::Rebuild(j) => {
+                    // Step s + j has had its first half kick and drift.
+                    self.set_clock(&clocks[s + j]);
+                    self.rebuild_neighbours(Some((pool, t)));
+                    self.rebalance();
+                    self.mark_inbound();
+                    (s, k1) = (s + j, false);
+                }
+                Stop::Check(j) => {
+                    self.set_clock(&clocks[s + j]);
+                    if let Err(e) = self.parallel_step_result() {
+                        res = Err(e);
+                        break;
+                    }
+                    (s, k1) = (s + j + 1, true);
+                }
+            }
         }
-        // Messages in walk order: chunk after chunk; contact ids are given here, in that order.
-        let mut events = std::mem::take(&mut self.events);
-        let (mut next_id, mut begun, mut peaks) = (self.next_id, 0u64, 0u64);
+        // The kinetic energy is summed in apple order only when asked for
+        // ([`World::kinetic_energy_j`]); the chunks' own sums serve the finiteness test.
+        self.kinetic_energy = None;
+        self.clocks = clocks;
+        res
+    }
+
+    /// The outcome of the parallel step just done (the serial step's [`World::finish_step`]):
+    /// the first excessive overlap in walk order, else a non-finite apple.
+    fn parallel_step_result(&mut self) -> Result<(), Instability> {
         let mut pos_sum = 0.0;
         let mut ke = 0.0;
         let mut bad = None;
-        for (c, ch) in self.chunks.iter_mut().map(|ch| &mut **ch).enumerate() {
-            let mut b = 0;
-            for m in ch.events.drain(..) {
-                match m {
-                    LogMessage::Begin(mut x) => {
-                        x.contact_id = next_id;
-                        ch.slab[ch.begins[b] as usize].id = next_id;
-                        next_id += 1;
-                        begun += 1;
-                        b += 1;
-                        events.push(LogMessage::Begin(x));
-                    }
-                    LogMessage::Peak(x) => {
-                        peaks += 1;
-                        events.push(LogMessage::Peak(x));
-                    }
-                    m => events.push(m),
-                }
-            }
-            self.open = self.open + ch.opened - ch.closed;
+        for (c, ch) in self.chunks.iter().enumerate() {
             pos_sum += ch.pos_sum;
             ke += ch.ke_sum;
             if bad.is_none() {
                 bad = ch.bad.map(|k| (c, k));
             }
         }
-        self.events = events;
-        self.next_id = next_id;
-        self.contacts_begun += begun;
-        self.peaks_emitted += peaks;
-        // The kinetic energy is summed in apple order only when asked for
-        // ([`World::kinetic_energy_j`]); the chunks' own sums serve the finiteness test.
-        self.kinetic_energy = None;
         let res = match bad {
             Some((c, k)) => {
                 let a = self.chunks[c].active[k];
@@ -2358,12 +2448,22 @@ impl World {
         self.finish_step(ke, pos_sum, res)
     }
 
-    /// One parallel region: chunk 0 on this thread and the others on `pool` (or, `inside` the
-    /// pool, all on the pool's threads): with `k1`, the first half kick and drift of each chunk, then
-    /// (unless the neighbour list must be rebuilt: returns `true` right after the kick)
-    /// detection and contact laws of each chunk, a barrier, and each apple's force sum and
-    /// second half kick.
-    fn region(&mut self, kd: &KickDrift, k1: bool, pool: &rayon::ThreadPool, inside: bool) -> bool {
+    /// One parallel region over the steps of `clocks`: chunk 0 on this thread and the others
+    /// on `pool` (or, `inside` the pool, all on the pool's threads). Each step: the first
+    /// half kick and drift of each chunk (skipped for the first step unless `k1`: it was done
+    /// before a rebuild), a barrier, and the region ends if the neighbour list must be rebuilt
+    /// ([`Stop::Rebuild`]); detection and contact laws of each chunk, a barrier; contact ids,
+    /// each apple's force sum and second half kick, a barrier; then thread 0 moves the step's
+    /// messages, chunk after chunk, to [`World::events`], and the region ends if a chunk had an
+    /// excessive overlap or non-finite sums ([`Stop::Check`]).
+    fn region(
+        &mut self,
+        clocks: &[Clock],
+        k1: bool,
+        pool: &rayon::ThreadPool,
+        inside: bool,
+    ) -> Stop {
+        use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering::Relaxed};
         use std::sync::{Mutex, RwLock};
         let n = self.pos.len();
         let t = self.chunks.len();
@@ -2380,9 +2480,16 @@ impl World {
             })
             .collect();
         let wall_cuts: Vec<usize> = self.bounds.iter().map(|&b| 6 * b).collect();
-        let planes = self.wall_planes();
+        let base = self.kick_base();
+        let hdt = 0.5 * self.dt_s;
+        let next_id0 = self.next_id;
         self.ke_of.resize(n, 0.0);
         self.crosses.resize_with(t, CachePadded::default);
+        for ch in self.chunks.iter_mut() {
+            ch.opened = 0;
+            ch.closed = 0;
+            ch.peak_msgs = 0;
+        }
         let World {
             pos,
             quat,
@@ -2407,13 +2514,11 @@ impl World {
             cfg,
             model,
             hyst,
-            time_s,
-            dt_s,
             settling,
             need_rebuild,
             bounds,
-            box_pose,
             inbound,
+            events,
             ..
         } = self;
         let bounds: &[usize] = bounds;
@@ -2427,16 +2532,16 @@ impl World {
             pos_at_build,
             wall_mask,
             walls,
-            planes,
+            planes: clocks[0].planes,
             start: &nlist.start,
             list: &nlist.list,
             cfg,
             model,
             hyst: *hyst,
-            time_s: *time_s,
-            dt: *dt_s,
+            time_s: clocks[0].time_s,
+            dt: base.dt,
             settling: *settling,
-            wall_v: V3::new(0.0, 0.0, box_pose.v_m_per_s),
+            wall_v: V3::zeros(),
             has_roll: has_rolling(cfg),
             need_rebuild: *need_rebuild,
             inbound,
@@ -2470,82 +2575,152 @@ impl World {
                 },
             )
             .collect();
+        // What each chunk tells the others at a barrier: its number of contacts begun (before
+        // the second barrier), whether it has an excessive overlap and its two sums (before
+        // the third), and the step's messages (before the third, for thread 0).
+        let begun: Vec<CachePadded<AtomicUsize>> = (0..t).map(|_| Default::default()).collect();
+        let told: Vec<CachePadded<(AtomicBool, AtomicU64, AtomicU64)>> =
+            (0..t).map(|_| Default::default()).collect();
+        let outbox: Vec<CachePadded<Mutex<Vec<LogMessage>>>> =
+            (0..t).map(|_| Default::default()).collect();
+        let sink: Mutex<&mut Vec<LogMessage>> = Mutex::new(events);
         let barrier = SpinBarrier::new(t);
-        let moved = std::sync::atomic::AtomicBool::new(false);
-        let work = |tid: usize| -> bool {
-            use std::sync::atomic::Ordering::Relaxed;
+        let moved = AtomicBool::new(false);
+        let work = |tid: usize| -> (Stop, u64) {
             let _poison = PoisonOnPanic(&barrier);
             let mut me = own[tid].lock().unwrap_or_else(|e| e.into_inner());
             let me = &mut *me;
             let (lo, hi) = (sh.bounds[tid], sh.bounds[tid + 1]);
-            if k1 {
-                let mut p = pos_l[tid].write().unwrap_or_else(|e| e.into_inner());
-                let mut q = quat_l[tid].write().unwrap_or_else(|e| e.into_inner());
-                let mut k = kin_l[tid].write().unwrap_or_else(|e| e.into_inner());
-                let mut mv = false;
-                for x in 0..hi - lo {
-                    let i = lo + x;
-                    mv |= kd.apply(
-                        &mut me.force[x],
-                        &mut me.torque[x],
-                        &mut me.vel[x],
-                        &mut me.omega[x],
-                        &mut p[x],
-                        &mut q[x],
-                        &mut k[x],
-                        &sh.inert[i],
-                        &sh.pos_at_build[i],
-                    );
+            let mut next_id = next_id0;
+            for (s, c) in clocks.iter().enumerate() {
+                if k1 || s > 0 {
+                    let kd = base.at(c);
+                    let mut p = pos_l[tid].write().unwrap_or_else(|e| e.into_inner());
+                    let mut q = quat_l[tid].write().unwrap_or_else(|e| e.into_inner());
+                    let mut k = kin_l[tid].write().unwrap_or_else(|e| e.into_inner());
+                    let mut mv = false;
+                    for x in 0..hi - lo {
+                        let i = lo + x;
+                        mv |= kd.apply(
+                            &mut me.force[x],
+                            &mut me.torque[x],
+                            &mut me.vel[x],
+                            &mut me.omega[x],
+                            &mut p[x],
+                            &mut q[x],
+                            &mut k[x],
+                            &sh.inert[i],
+                            &sh.pos_at_build[i],
+                        );
+                    }
+                    drop((p, q, k));
+                    if mv {
+                        moved.store(true, Relaxed);
+                    }
+                    barrier.wait();
+                    // Every thread reads the flag before the next barrier, after which thread
+                    // 0 clears it.
+                    if moved.load(Relaxed) || sh.need_rebuild {
+                        return (Stop::Rebuild(s), next_id);
+                    }
                 }
-                drop((p, q, k));
-                if mv {
-                    moved.store(true, Relaxed);
+                let shs = Shared {
+                    planes: c.planes,
+                    time_s: c.time_s,
+                    wall_v: V3::new(0.0, 0.0, c.pose.v_m_per_s),
+                    ..sh
+                };
+                {
+                    let pos_g = read_all(&pos_l);
+                    let quat_g = read_all(&quat_l);
+                    let kin_g = read_all(&kin_l);
+                    let starts = &sh.bounds[..t];
+                    let pos_p = Parts::new(starts, pos_g.iter().map(|g| &***g).collect(), tid);
+                    let quat_p = Parts::new(starts, quat_g.iter().map(|g| &***g).collect(), tid);
+                    let kin_p = Parts::new(starts, kin_g.iter().map(|g| &***g).collect(), tid);
+                    {
+                        let mut ps = pair_l[tid].write().unwrap_or_else(|e| e.into_inner());
+                        let mut cross = cross_l[tid].write().unwrap_or_else(|e| e.into_inner());
+                        detect_chunk(
+                            &shs,
+                            tid,
+                            &pos_p,
+                            &kin_p,
+                            &quat_p,
+                            me.wall_slot,
+                            &mut ps,
+                            me.ch,
+                        );
+                        let sums = (&mut *me.force, &mut *me.torque);
+                        if needs_full_law(sh.cfg) {
+                            laws_chunk::<true>(&shs, tid, &kin_p, &quat_p, me.ch, &mut cross, sums);
+                        } else {
+                            laws_chunk::<false>(
+                                &shs, tid, &kin_p, &quat_p, me.ch, &mut cross, sums,
+                            );
+                        }
+                    }
+                    begun[tid].store(me.ch.begins.len(), Relaxed);
+                    barrier.wait();
+                    if tid == 0 {
+                        moved.store(false, Relaxed);
+                    }
+                    // Contact ids in walk order: chunk after chunk, each in its walk order.
+                    let before: usize = begun[..tid].iter().map(|b| b.load(Relaxed)).sum();
+                    let all: usize = begun.iter().map(|b| b.load(Relaxed)).sum();
+                    let mut id = next_id + before as u64;
+                    let ch = &mut *me.ch;
+                    let mut b = 0;
+                    for m in ch.events.iter_mut() {
+                        match m {
+                            LogMessage::Begin(x) => {
+                                x.contact_id = id;
+                                ch.slab[ch.begins[b] as usize].id = id;
+                                id += 1;
+                                b += 1;
+                            }
+                            LogMessage::Peak(_) => ch.peak_msgs += 1,
+                            _ => {}
+                        }
+                    }
+                    next_id += all as u64;
+                    let cross_g: Vec<_> = cross_l[..tid]
+                        .iter()
+                        .map(|l| l.read().unwrap_or_else(|e| e.into_inner()))
+                        .collect();
+                    let earlier: Vec<&[Cross]> = cross_g.iter().map(|g| g.as_slice()).collect();
+                    accumulate_chunk(&shs, hdt, tid, &earlier, &pos_p, me);
                 }
-                barrier.wait();
-                if moved.load(Relaxed) || sh.need_rebuild {
-                    return true;
-                }
-            }
-            let pos_g = read_all(&pos_l);
-            let quat_g = read_all(&quat_l);
-            let kin_g = read_all(&kin_l);
-            let starts = &sh.bounds[..t];
-            let pos_p = Parts::new(starts, pos_g.iter().map(|g| &***g).collect(), tid);
-            let quat_p = Parts::new(starts, quat_g.iter().map(|g| &***g).collect(), tid);
-            let kin_p = Parts::new(starts, kin_g.iter().map(|g| &***g).collect(), tid);
-            {
-                let mut ps = pair_l[tid].write().unwrap_or_else(|e| e.into_inner());
-                let mut cross = cross_l[tid].write().unwrap_or_else(|e| e.into_inner());
-                detect_chunk(
-                    &sh,
-                    tid,
-                    &pos_p,
-                    &kin_p,
-                    &quat_p,
-                    me.wall_slot,
-                    &mut ps,
-                    me.ch,
+                let ch = &mut *me.ch;
+                let tl = &told[tid];
+                tl.0.store(ch.bad.is_some(), Relaxed);
+                tl.1.store(ch.ke_sum.to_bits(), Relaxed);
+                tl.2.store(ch.pos_sum.to_bits(), Relaxed);
+                std::mem::swap(
+                    &mut ch.events,
+                    &mut *outbox[tid].lock().unwrap_or_else(|e| e.into_inner()),
                 );
-                let sums = (&mut *me.force, &mut *me.torque);
-                if needs_full_law(sh.cfg) {
-                    laws_chunk::<true>(&sh, tid, &kin_p, &quat_p, me.ch, &mut cross, sums);
-                } else {
-                    laws_chunk::<false>(&sh, tid, &kin_p, &quat_p, me.ch, &mut cross, sums);
+                barrier.wait();
+                if tid == 0 {
+                    let mut sink = sink.lock().unwrap_or_else(|e| e.into_inner());
+                    for ob in &outbox {
+                        sink.append(&mut ob.lock().unwrap_or_else(|e| e.into_inner()));
+                    }
+                }
+                // The test of [`World::parallel_step_result`], which then looks closer.
+                let (mut bad, mut ke, mut pos_sum) = (false, 0.0, 0.0);
+                for tl in &told {
+                    bad |= tl.0.load(Relaxed);
+                    ke += f64::from_bits(tl.1.load(Relaxed));
+                    pos_sum += f64::from_bits(tl.2.load(Relaxed));
+                }
+                if bad || !(ke.is_finite() && pos_sum.is_finite()) {
+                    return (Stop::Check(s), next_id);
                 }
             }
-            barrier.wait();
-            let cross_g: Vec<_> = cross_l[..tid]
-                .iter()
-                .map(|l| l.read().unwrap_or_else(|e| e.into_inner()))
-                .collect();
-            let earlier: Vec<&[Cross]> = cross_g.iter().map(|g| g.as_slice()).collect();
-            accumulate_chunk(&sh, kd.hdt, tid, &earlier, &pos_p, me);
-            // All leave together, so that the caller does not go to sleep waiting for the
-            // pool's jobs at the end of the scope (a wake-up costs more than this wait).
-            barrier.wait();
-            false
+            (Stop::Done, next_id)
         };
-        if inside {
+        let (stop, next_id) = if inside {
             pool.broadcast(|ctx| work(ctx.index()))[0]
         } else {
             // Chunk 0 on this thread, the others on the pool's threads.
@@ -2555,8 +2730,29 @@ impl World {
                 });
                 work(0)
             })
+        };
+        drop(own);
+        self.contacts_begun += next_id - next_id0;
+        self.next_id = next_id;
+        for ch in self.chunks.iter() {
+            self.open = self.open + ch.opened - ch.closed;
+            self.peaks_emitted += ch.peak_msgs;
         }
+        stop
     }
+}
+
+/// Where a parallel region ([`World::region`]) ended, as an index into its clocks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stop {
+    /// After the last step.
+    Done,
+    /// After the first half kick and drift of this step: the neighbour list must be rebuilt
+    /// before its detection.
+    Rebuild(usize),
+    /// After this step, which had an excessive overlap or non-finite sums
+    /// ([`World::parallel_step_result`] says whether that is an error).
+    Check(usize),
 }
 
 /// Detection of the open contacts of the apples of chunk `tid`, in walk order, with their
@@ -2578,8 +2774,6 @@ fn detect_chunk(
     ch.active.clear();
     ch.events.clear();
     ch.begins.clear();
-    ch.opened = 0;
-    ch.closed = 0;
     for i in lo..hi {
         let xi = *pos.at(i);
         let ri = sh.radius[i];
