@@ -1317,7 +1317,11 @@ impl World {
             self.prev_slot = prev_slot;
         }
         self.rebuild_wall_mask();
-        self.compact_slabs();
+        // The parallel step compacts each chunk on its own thread instead, after the chunk
+        // bounds have followed the work (at the start of [`World::region`]).
+        if pool.is_none() {
+            self.compact_slabs();
+        }
         self.pos_at_build.copy_from_slice(&self.pos);
         self.box_z_at_build = self.box_pose.z_m;
         self.need_rebuild = false;
@@ -2253,25 +2257,12 @@ impl World {
         }
         for c in 0..self.chunks.len() {
             let (lo, hi) = (self.bounds[c], self.bounds[c + 1]);
-            let ch = &mut *self.chunks[c];
-            let mut new = std::mem::take(&mut ch.spare);
-            new.clear();
-            let old = &ch.slab;
-            let mut move_slot = |sl: &mut u32| {
-                if *sl != NONE {
-                    new.push(old[*sl as usize]);
-                    *sl = (new.len() - 1) as u32;
-                }
-            };
-            for sl in &mut self.wall_slot[6 * lo..6 * hi] {
-                move_slot(sl);
-            }
             let (a, b) = (self.nlist.start[lo] as usize, self.nlist.start[hi] as usize);
-            for sl in &mut self.pair_slot[a..b] {
-                move_slot(sl);
-            }
-            ch.spare = std::mem::replace(&mut ch.slab, new);
-            ch.free.clear();
+            compact_chunk(
+                &mut self.chunks[c],
+                &mut self.wall_slot[6 * lo..6 * hi],
+                &mut self.pair_slot[a..b],
+            );
         }
     }
 
@@ -2449,7 +2440,8 @@ impl World {
     }
 
     /// One parallel region over the steps of `clocks`: chunk 0 on this thread and the others
-    /// on `pool` (or, `inside` the pool, all on the pool's threads). Each step: the first
+    /// on `pool` (or, `inside` the pool, all on the pool's threads). Unless `k1`, each thread
+    /// first compacts its chunk's slab ([`World::compact_slabs`]). Each step: the first
     /// half kick and drift of each chunk (skipped for the first step unless `k1`: it was done
     /// before a rebuild), a barrier, and the region ends if the neighbour list must be rebuilt
     /// ([`Stop::Rebuild`]); detection and contact laws of each chunk, a barrier; contact ids,
@@ -2592,6 +2584,11 @@ impl World {
             let me = &mut *me;
             let (lo, hi) = (sh.bounds[tid], sh.bounds[tid + 1]);
             let mut next_id = next_id0;
+            if !k1 {
+                // Right after a rebuild (see [`World::rebuild_neighbours`]).
+                let mut ps = pair_l[tid].write().unwrap_or_else(|e| e.into_inner());
+                compact_chunk(me.ch, me.wall_slot, &mut ps);
+            }
             for (s, c) in clocks.iter().enumerate() {
                 if k1 || s > 0 {
                     let kd = base.at(c);
@@ -2740,6 +2737,25 @@ impl World {
         }
         stop
     }
+}
+
+/// [`World::compact_slabs`] of one chunk, whose apples' wall slots are `wall_slot` and whose
+/// pair slots are `pair_slot`.
+fn compact_chunk(ch: &mut Chunk, wall_slot: &mut [u32], pair_slot: &mut [u32]) {
+    let mut new = std::mem::take(&mut ch.spare);
+    new.clear();
+    let old = &ch.slab;
+    let mut move_slot = |sl: &mut u32| {
+        if *sl != NONE {
+            new.push(old[*sl as usize]);
+            *sl = (new.len() - 1) as u32;
+        }
+    };
+    for sl in wall_slot.iter_mut().chain(pair_slot.iter_mut()) {
+        move_slot(sl);
+    }
+    ch.spare = std::mem::replace(&mut ch.slab, new);
+    ch.free.clear();
 }
 
 /// Where a parallel region ([`World::region`]) ended, as an index into its clocks.
