@@ -13,7 +13,8 @@
 //! its apples numbered by layer against by column, on two threads (see [`numbering_ab`]).
 //! `--windows` times the bulk bin over three windows of its run, interleaved (see
 //! [`windows_ab`]). `--avx2` times the serial step's AVX2 clone against its baseline code on the
-//! 83-apple box, interleaved (see [`avx2_ab`]).
+//! 83-apple box, interleaved (see [`avx2_ab`]). `--batch` times the parallel step on the bulk
+//! bin one step per call against many steps per call, interleaved (see [`batch_ab`]).
 use fruitdem_sim::physics::World;
 use fruitdem_sim::run::{initial_apples, run, RunControl, SettleCriterion};
 use fruitdem_sim::scenario::preset;
@@ -203,6 +204,9 @@ fn main() {
     }
     if args.iter().any(|a| a == "--avx2") {
         avx2_ab(&args);
+    }
+    if args.iter().any(|a| a == "--batch") {
+        batch_ab(&args);
     }
     // Where the time goes: the same 83-apple settled state stepped with contacts (as above)
     // against a contact-free copy (walls removed, apples spread apart, no gravity): the
@@ -398,6 +402,63 @@ fn windows_ab(args: &[String]) {
             contacts[k] as f64 / periods as f64
         );
     }
+}
+
+/// The parallel step one step per call ([`World::step`]: a rayon scope per step) against up to
+/// 400 steps per call ([`World::step_many`], as a run steps: a scope from neighbour-list
+/// rebuild to rebuild) on the bulk bin on two threads, settled as `run::run` settles and shaken
+/// for 3 s: one world, cloned, the two clones stepped in alternating blocks of one drive period
+/// (so that the machine's changes of speed fall on both alike), their wall times compared and
+/// their final states checked bit for bit. `--batch-periods P` sets the periods timed (default
+/// 12, i.e. 3 simulated seconds).
+fn batch_ab(args: &[String]) {
+    let periods: u64 = arg_value(args, "--batch-periods").unwrap_or(12);
+    let s = preset("bulk_bin").expect("bulk_bin preset");
+    let apples = initial_apples(&s).expect("fill");
+    let period = (1.0 / (4.0 * s.time.dt_s)).round() as u64;
+    let mut w = World::new(&s, &apples);
+    w.set_threads(Some(2)).expect("pool");
+    w.parallel_min_apples = 0;
+    let mut w = settled_like_run(w, &s);
+    advance(&mut w, 30_000);
+    let mut worlds = [w.clone(), w];
+    let clock = wall_clock();
+    let mut walls = [0.0; 2];
+    let total = periods * period;
+    let mut done = 0;
+    while done < total {
+        let k = period.min(total - done);
+        let t0 = clock();
+        for _ in 0..k {
+            worlds[0].step().expect("stable");
+            worlds[0].events.clear();
+        }
+        walls[0] += clock() - t0;
+        let t0 = clock();
+        advance(&mut worlds[1], k);
+        walls[1] += clock() - t0;
+        done += k;
+    }
+    let [a, b] = &worlds;
+    assert!(
+        a.pos == b.pos && a.vel == b.vel && a.omega == b.omega && a.quat == b.quat,
+        "batching the steps changed the trajectory"
+    );
+    for (wall, name) in walls
+        .iter()
+        .zip(["one step per call", "up to 400 steps per call"])
+    {
+        println!(
+            "bulk bin, 2 threads, {name}: {total} steps in {wall:.2} s wall, {:.1} us per step",
+            wall * 1e6 / total as f64
+        );
+    }
+    println!(
+        "bulk bin, 2 threads: many / one step per call, wall time {:.3} (final states \
+         bit-identical; {} rebuilds in each)",
+        walls[1] / walls[0],
+        a.rebuilds
+    );
 }
 
 /// The serial step's AVX2 clone against its baseline x86-64 code ([`World::set_avx2`]) on the
