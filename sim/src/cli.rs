@@ -185,8 +185,10 @@ struct RunArgs {
     no_log: bool,
     #[command(flatten)]
     writer: WriterArgs,
-    /// Threads of the parallel step, the calling thread included (default: one per core), used
-    /// from `--parallel-min-apples` apples on. The results are the same for any number.
+    /// Threads of the parallel step, the calling thread included, used from
+    /// `--parallel-min-apples` apples on (default: one per core but one when a log is written,
+    /// so that the log's writer thread has a core of its own, at least one; one per core with
+    /// `--no-log`). The results are the same for any number.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     threads: Option<u64>,
     /// Apple count from which the step runs in parallel (default 1000: on the 2-core
@@ -246,13 +248,24 @@ impl WriterArgs {
     }
 }
 
+/// The default thread count of the parallel step when a log is written: one per core but one
+/// (at least one), so that the writer thread does not take turns with the step's threads,
+/// which wait for each other at every phase of a step (on two cores the whole 10-minute bulk
+/// bin with its v2 log took 1,648 s on one thread and 1,715 s on two: BENCHMARKS.md (d)
+/// Session 13) **(ours)**.
+fn threads_beside_writer() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get().saturating_sub(1).max(1))
+}
+
 impl RunArgs {
     fn run_options(&self) -> RunOptions {
         let defaults = RunOptions::default();
         RunOptions {
-            threads: self
-                .threads
-                .map(|t| usize::try_from(t).unwrap_or(usize::MAX)),
+            threads: match self.threads {
+                Some(t) => Some(usize::try_from(t).unwrap_or(usize::MAX)),
+                None if self.no_log => None,
+                None => Some(threads_beside_writer()),
+            },
             parallel_min_apples: self
                 .parallel_min_apples
                 .map_or(defaults.parallel_min_apples, |n| {
@@ -849,4 +862,31 @@ fn cmd_batch(
         return Ok(EXIT_INTERRUPTED);
     }
     Ok(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn options(args: &[&str]) -> RunOptions {
+        let cli = Cli::try_parse_from(std::iter::once("fruitdem-sim").chain(args.iter().copied()))
+            .expect("valid arguments");
+        cli.run.run_options()
+    }
+
+    /// With a log the parallel step leaves the writer thread a core (one thread per core but
+    /// one, at least one); without a log it takes every core (the current rayon pool); a
+    /// `--threads` given is taken as it is, log or not.
+    #[test]
+    fn default_threads_leave_the_writer_a_core() {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        assert_eq!(options(&[]).threads, Some((cores - 1).max(1)));
+        assert_eq!(
+            options(&["--out", "x.mcap"]).threads,
+            Some((cores - 1).max(1))
+        );
+        assert_eq!(options(&["--no-log"]).threads, None);
+        assert_eq!(options(&["--threads", "3"]).threads, Some(3));
+        assert_eq!(options(&["--threads", "3", "--no-log"]).threads, Some(3));
+    }
 }
