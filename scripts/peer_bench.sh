@@ -13,7 +13,8 @@
 #
 # Environment: PRESET (default signal3; any preset with an open box and a vertical sine drive:
 # signal1, signal2, signal3, bulk_bin; the peers get its box, dt and drive); RANKS (default 1): MPI ranks of each peer
-# (`mpirun -np RANKS`); fruitdem uses its own default threads (1 below 1,000 apples, else 2);
+# (`mpirun -np RANKS`); fruitdem's timed runs get as many threads (`--threads RANKS`; its step
+# is serial below 1,000 apples whatever the count);
 # ROUNDS (default 2); SHAKE_S (default 600) simulated seconds of shaking of the
 # timed runs; DIAG_S (default 20) of the contact counts; PYTHON: a python with mcap and
 # mcap-protobuf-support (default: a venv in OUT_DIR/venv from tests/python/requirements.txt);
@@ -89,8 +90,8 @@ peer_cmd() { # name: sets CMD to the command that runs the peer's input, from sc
 }
 echo "## times: what wall_s user_s sys_s"
 for r in $(seq 1 "$ROUNDS"); do
-  timed "fruitdem_log" "$SIM" --preset "$PRESET" --duration-s "$SHAKE_S" --out "$OUT/$PRESET.mcap" --force --quiet
-  timed "fruitdem_no_log" "$SIM" --preset "$PRESET" --duration-s "$SHAKE_S" --no-log --quiet
+  timed "fruitdem_log" "$SIM" --preset "$PRESET" --duration-s "$SHAKE_S" --threads "$RANKS" --out "$OUT/$PRESET.mcap" --force --quiet
+  timed "fruitdem_no_log" "$SIM" --preset "$PRESET" --duration-s "$SHAKE_S" --threads "$RANKS" --no-log --quiet
   for p in "${peers[@]}"; do
     peer_cmd "$p"
     timed "$p" "${CMD[@]}" -var shake_steps "$SHAKE_STEPS"
