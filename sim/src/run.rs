@@ -126,6 +126,11 @@ pub enum SimError {
 /// Steps between two progress callbacks.
 pub const PROGRESS_EVERY_STEPS: u64 = 10_000;
 
+/// The most steps taken in one call of [`World::step_many`] while shaking **(ours)**: the
+/// messages of those steps wait in the world until the call returns, so this bounds them
+/// (and the time between two looks at the interrupt flag) whatever `time.state_rate_hz` is.
+pub const MAX_STEPS_PER_CALL: u64 = 1_000;
+
 /// Place the apples of a scenario (random fill from the seed, or explicit).
 pub fn initial_apples(scenario: &Scenario) -> Result<Vec<crate::physics::AppleInit>, SimError> {
     match &scenario.apples.random {
@@ -386,9 +391,10 @@ pub fn run_with_options(
             interrupted = true;
             break;
         }
-        // While shaking, the steps up to the next state message or progress report go in one
-        // call (the same bytes as one step at a time; the parallel step then keeps its threads
-        // from step to step); while settling, the criterion looks at every step.
+        // While shaking, the steps up to the next state message or progress report (at most
+        // `MAX_STEPS_PER_CALL`) go in one call (the same bytes as one step at a time; the
+        // parallel step then keeps its threads from step to step); while settling, the
+        // criterion looks at every step.
         let mut batch = 1;
         if shaking_start.is_some() {
             if phase_steps_left == 0 {
@@ -396,7 +402,10 @@ pub fn run_with_options(
             }
             let to_state = state_every - world.steps % state_every;
             let to_progress = PROGRESS_EVERY_STEPS - world.steps % PROGRESS_EVERY_STEPS;
-            batch = phase_steps_left.min(to_state).min(to_progress);
+            batch = phase_steps_left
+                .min(to_state)
+                .min(to_progress)
+                .min(MAX_STEPS_PER_CALL);
             phase_steps_left -= batch;
         }
         let res = world.step_many(batch);
