@@ -15,6 +15,8 @@
 //! [`windows_ab`]). `--avx2` times the serial step's AVX2 clone against its baseline code on the
 //! 83-apple box, interleaved (see [`avx2_ab`]). `--batch` times the parallel step on the bulk
 //! bin one step per call against many steps per call, interleaved (see [`batch_ab`]).
+//! `--speedup` times one thread against two on the bulk bin at several times of its shaking,
+//! interleaved (see [`speedup_ab`]).
 use fruitdem_sim::physics::World;
 use fruitdem_sim::run::{initial_apples, run, RunControl, SettleCriterion};
 use fruitdem_sim::scenario::preset;
@@ -207,6 +209,9 @@ fn main() {
     }
     if args.iter().any(|a| a == "--batch") {
         batch_ab(&args);
+    }
+    if args.iter().any(|a| a == "--speedup") {
+        speedup_ab(&args);
     }
     // Where the time goes: the same 83-apple settled state stepped with contacts (as above)
     // against a contact-free copy (walls removed, apples spread apart, no gravity): the
@@ -459,6 +464,65 @@ fn batch_ab(args: &[String]) {
         walls[1] / walls[0],
         a.rebuilds
     );
+}
+
+/// One thread (the serial step) against two (the parallel step) on the bulk bin, settled as
+/// `run::run` settles, at several times after the drive's start (`--speedup-at S1,S2,...`,
+/// default 3,30,60 s): the world is shaken on two threads up to each time, cloned into a
+/// one-thread and a two-thread world, and the two stepped in alternating blocks of one drive
+/// period (so that the machine's changes of speed fall on both alike), `--speedup-periods P`
+/// periods in all (default 8); their wall times are compared and their final states checked bit
+/// for bit. The gain of the second thread shrinks as the bed mixes and more neighbour pairs
+/// cross between the two threads' ranges of apples (BENCHMARKS.md (d) Session 13).
+fn speedup_ab(args: &[String]) {
+    let periods: u64 = arg_value(args, "--speedup-periods").unwrap_or(8);
+    let at: Vec<f64> = arg_value::<String>(args, "--speedup-at")
+        .map(|t| {
+            t.split(',')
+                .map(|x| {
+                    x.trim()
+                        .parse()
+                        .expect("--speedup-at: seconds, comma-separated")
+                })
+                .collect()
+        })
+        .unwrap_or_else(|| vec![3.0, 30.0, 60.0]);
+    let s = preset("bulk_bin").expect("bulk_bin preset");
+    let apples = initial_apples(&s).expect("fill");
+    let period = (1.0 / (4.0 * s.time.dt_s)).round() as u64;
+    let mut w = World::new(&s, &apples);
+    w.set_threads(Some(2)).expect("pool");
+    w.parallel_min_apples = 0;
+    let mut w = settled_like_run(w, &s);
+    let start_s = w.drive.start_s;
+    for t in at {
+        let target = start_s + t;
+        let steps = ((target - w.time_s) / s.time.dt_s).round().max(0.0) as u64;
+        advance(&mut w, steps);
+        let mut worlds = [w.clone(), w.clone()];
+        worlds[0].set_threads(Some(1)).expect("pool");
+        let walls = interleave(
+            &mut worlds,
+            period,
+            periods * period,
+            wall_clock(),
+            |_, _| {},
+        );
+        let [a, b] = &worlds;
+        assert!(
+            a.pos == b.pos && a.vel == b.vel && a.omega == b.omega,
+            "one and two threads differ"
+        );
+        println!(
+            "bulk bin {t:.0} s after the drive's start, {periods} periods: 1 thread {:.2} s, \
+             2 threads {:.2} s wall; speed-up {:.3} (final states bit-identical; {} open \
+             contacts)",
+            walls[0],
+            walls[1],
+            walls[0] / walls[1],
+            b.open_contact_count()
+        );
+    }
 }
 
 /// The serial step's AVX2 clone against its baseline x86-64 code ([`World::set_avx2`]) on the
