@@ -409,6 +409,19 @@ fn windows_ab(args: &[String]) {
     }
 }
 
+/// The `bulk_bin` preset, its drive period in steps, and a world of it on two threads (the
+/// parallel step forced on), settled as `run::run` settles, at the drive's start.
+fn settled_bulk_bin() -> (Scenario, u64, World) {
+    let s = preset("bulk_bin").expect("bulk_bin preset");
+    let apples = initial_apples(&s).expect("fill");
+    let period = (1.0 / (4.0 * s.time.dt_s)).round() as u64;
+    let mut w = World::new(&s, &apples);
+    w.set_threads(Some(2)).expect("pool");
+    w.parallel_min_apples = 0;
+    let w = settled_like_run(w, &s);
+    (s, period, w)
+}
+
 /// The parallel step one step per call ([`World::step`]: a rayon scope per step) against up to
 /// 400 steps per call ([`World::step_many`], as a run steps: a scope from neighbour-list
 /// rebuild to rebuild) on the bulk bin on two threads, settled as `run::run` settles and shaken
@@ -418,13 +431,7 @@ fn windows_ab(args: &[String]) {
 /// 12, i.e. 3 simulated seconds).
 fn batch_ab(args: &[String]) {
     let periods: u64 = arg_value(args, "--batch-periods").unwrap_or(12);
-    let s = preset("bulk_bin").expect("bulk_bin preset");
-    let apples = initial_apples(&s).expect("fill");
-    let period = (1.0 / (4.0 * s.time.dt_s)).round() as u64;
-    let mut w = World::new(&s, &apples);
-    w.set_threads(Some(2)).expect("pool");
-    w.parallel_min_apples = 0;
-    let mut w = settled_like_run(w, &s);
+    let (_, period, mut w) = settled_bulk_bin();
     advance(&mut w, 30_000);
     let mut worlds = [w.clone(), w];
     let clock = wall_clock();
@@ -487,13 +494,7 @@ fn speedup_ab(args: &[String]) {
                 .collect()
         })
         .unwrap_or_else(|| vec![3.0, 30.0, 60.0]);
-    let s = preset("bulk_bin").expect("bulk_bin preset");
-    let apples = initial_apples(&s).expect("fill");
-    let period = (1.0 / (4.0 * s.time.dt_s)).round() as u64;
-    let mut w = World::new(&s, &apples);
-    w.set_threads(Some(2)).expect("pool");
-    w.parallel_min_apples = 0;
-    let mut w = settled_like_run(w, &s);
+    let (s, period, mut w) = settled_bulk_bin();
     let start_s = w.drive.start_s;
     for t in at {
         let target = start_s + t;
