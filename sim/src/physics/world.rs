@@ -447,8 +447,8 @@ pub struct World {
     ke_of: Vec<f64>,
     /// Indices into `active` of this step's confirmed peaks.
     peak_at: Vec<u32>,
-    /// The clocks of the steps of [`World::step_many`] (parallel path).
-    clocks: Vec<Clock>,
+    /// The steps of [`World::step_many`] (parallel path).
+    clocks: Vec<ParStep>,
 }
 
 /// The per-apple constants of the two half kicks, packed so that their loops read one array for
@@ -490,6 +490,11 @@ struct KickBase {
 }
 
 impl KickBase {
+    /// Half the time step (s).
+    fn hdt(&self) -> f64 {
+        0.5 * self.dt
+    }
+
     /// The constants of the step of clock `c`.
     #[inline]
     fn at(&self, c: &Clock) -> KickDrift {
@@ -497,7 +502,7 @@ impl KickBase {
         // apples changes no pair distance, and wall contacts are tested every step.
         KickDrift {
             dt: self.dt,
-            hdt: 0.5 * self.dt,
+            hdt: self.hdt(),
             half_skin2: self.half_skin2,
             shift: V3::new(0.0, 0.0, c.pose.z_m - self.z_at_build),
             ga: self.ga,
@@ -506,16 +511,25 @@ impl KickBase {
     }
 }
 
-/// The clock of one step: its number, time, box pose and wall planes, and whether it
-/// renormalises the orientations.
+/// The clock of one step: its number, time and box pose, and whether it renormalises the
+/// orientations.
 #[derive(Debug, Clone, Copy)]
 struct Clock {
     steps: u64,
     time_s: f64,
     pose: BoxPose,
     renorm: bool,
+}
+
+/// One step of the parallel path: its clock and what the detection and the contact laws need
+/// of its box pose.
+#[derive(Debug, Clone, Copy)]
+struct ParStep {
+    clock: Clock,
     /// See [`World::wall_planes`].
     planes: [(V3, f64); 6],
+    /// Velocity of the walls (m/s).
+    wall_v: V3,
 }
 
 impl KickDrift {
@@ -1135,7 +1149,6 @@ impl World {
             // Orientations are renormalised every `RENORMALISE_EVERY` steps (rounding drift of
             // a product of unit quaternions is ~1e-16 per step).
             renorm: steps.is_multiple_of(RENORMALISE_EVERY),
-            planes: self.wall_planes_at(pose),
         }
     }
 
@@ -2148,7 +2161,6 @@ struct Own<'a> {
 }
 
 /// What every thread of the parallel step reads.
-#[derive(Clone, Copy)]
 struct Shared<'a> {
     bounds: &'a [usize],
     /// First neighbour-list index of each chunk (`nlist.start[bounds[c]]`).
@@ -2160,16 +2172,13 @@ struct Shared<'a> {
     pos_at_build: &'a [V3],
     wall_mask: &'a [u8],
     walls: &'a [WallName],
-    planes: [(V3, f64); 6],
     start: &'a [u32],
     list: &'a [u32],
     cfg: &'a ContactConfig,
     model: &'a ContactModel,
     hyst: Hysteresis,
-    time_s: f64,
     dt: f64,
     settling: bool,
-    wall_v: V3,
     has_roll: bool,
     need_rebuild: bool,
     /// See [`World::inbound`].
@@ -2381,26 +2390,33 @@ impl World {
         let mut clocks = std::mem::take(&mut self.clocks);
         clocks.clear();
         let s0 = self.steps;
-        clocks.extend((0..k).map(|j| self.clock_after(s0 + j)));
+        clocks.extend((0..k).map(|j| {
+            let clock = self.clock_after(s0 + j);
+            ParStep {
+                clock,
+                planes: self.wall_planes_at(clock.pose),
+                wall_v: V3::new(0.0, 0.0, clock.pose.v_m_per_s),
+            }
+        }));
         let mut res = Ok(());
         let (mut s, mut k1) = (0, true);
         while s < clocks.len() {
             let stop = self.region(&clocks[s..], k1, pool, inside);
             match stop {
                 Stop::Done => {
-                    self.set_clock(&clocks[clocks.len() - 1]);
+                    self.set_clock(&clocks[clocks.len() - 1].clock);
                     s = clocks.len();
                 }
                 Stop::Rebuild(j) => {
                     // Step s + j has had its first half kick and drift.
-                    self.set_clock(&clocks[s + j]);
+                    self.set_clock(&clocks[s + j].clock);
                     self.rebuild_neighbours(Some((pool, t)));
                     self.rebalance();
                     self.mark_inbound();
                     (s, k1) = (s + j, false);
                 }
                 Stop::Check(j) => {
-                    self.set_clock(&clocks[s + j]);
+                    self.set_clock(&clocks[s + j].clock);
                     if let Err(e) = self.parallel_step_result() {
                         res = Err(e);
                         break;
@@ -2450,7 +2466,7 @@ impl World {
     /// excessive overlap or non-finite sums ([`Stop::Check`]).
     fn region(
         &mut self,
-        clocks: &[Clock],
+        clocks: &[ParStep],
         k1: bool,
         pool: &rayon::ThreadPool,
         inside: bool,
@@ -2473,7 +2489,7 @@ impl World {
             .collect();
         let wall_cuts: Vec<usize> = self.bounds.iter().map(|&b| 6 * b).collect();
         let base = self.kick_base();
-        let hdt = 0.5 * self.dt_s;
+        let hdt = base.hdt();
         let next_id0 = self.next_id;
         self.ke_of.resize(n, 0.0);
         self.crosses.resize_with(t, CachePadded::default);
@@ -2524,16 +2540,13 @@ impl World {
             pos_at_build,
             wall_mask,
             walls,
-            planes: clocks[0].planes,
             start: &nlist.start,
             list: &nlist.list,
             cfg,
             model,
             hyst: *hyst,
-            time_s: clocks[0].time_s,
             dt: base.dt,
             settling: *settling,
-            wall_v: V3::zeros(),
             has_roll: has_rolling(cfg),
             need_rebuild: *need_rebuild,
             inbound,
@@ -2589,9 +2602,9 @@ impl World {
                 let mut ps = pair_l[tid].write().unwrap_or_else(|e| e.into_inner());
                 compact_chunk(me.ch, me.wall_slot, &mut ps);
             }
-            for (s, c) in clocks.iter().enumerate() {
+            for (s, st) in clocks.iter().enumerate() {
                 if k1 || s > 0 {
-                    let kd = base.at(c);
+                    let kd = base.at(&st.clock);
                     let mut p = pos_l[tid].write().unwrap_or_else(|e| e.into_inner());
                     let mut q = quat_l[tid].write().unwrap_or_else(|e| e.into_inner());
                     let mut k = kin_l[tid].write().unwrap_or_else(|e| e.into_inner());
@@ -2621,12 +2634,6 @@ impl World {
                         return (Stop::Rebuild(s), next_id);
                     }
                 }
-                let shs = Shared {
-                    planes: c.planes,
-                    time_s: c.time_s,
-                    wall_v: V3::new(0.0, 0.0, c.pose.v_m_per_s),
-                    ..sh
-                };
                 {
                     let pos_g = read_all(&pos_l);
                     let quat_g = read_all(&quat_l);
@@ -2639,7 +2646,8 @@ impl World {
                         let mut ps = pair_l[tid].write().unwrap_or_else(|e| e.into_inner());
                         let mut cross = cross_l[tid].write().unwrap_or_else(|e| e.into_inner());
                         detect_chunk(
-                            &shs,
+                            &sh,
+                            st,
                             tid,
                             &pos_p,
                             &kin_p,
@@ -2650,10 +2658,12 @@ impl World {
                         );
                         let sums = (&mut *me.force, &mut *me.torque);
                         if needs_full_law(sh.cfg) {
-                            laws_chunk::<true>(&shs, tid, &kin_p, &quat_p, me.ch, &mut cross, sums);
+                            laws_chunk::<true>(
+                                &sh, st, tid, &kin_p, &quat_p, me.ch, &mut cross, sums,
+                            );
                         } else {
                             laws_chunk::<false>(
-                                &shs, tid, &kin_p, &quat_p, me.ch, &mut cross, sums,
+                                &sh, st, tid, &kin_p, &quat_p, me.ch, &mut cross, sums,
                             );
                         }
                     }
@@ -2686,7 +2696,7 @@ impl World {
                         .map(|l| l.read().unwrap_or_else(|e| e.into_inner()))
                         .collect();
                     let earlier: Vec<&[Cross]> = cross_g.iter().map(|g| g.as_slice()).collect();
-                    accumulate_chunk(&shs, hdt, tid, &earlier, &pos_p, me);
+                    accumulate_chunk(&sh, hdt, tid, &earlier, &pos_p, me);
                 }
                 let ch = &mut *me.ch;
                 let tl = &told[tid];
@@ -2728,7 +2738,6 @@ impl World {
                 work(0)
             })
         };
-        drop(own);
         self.contacts_begun += next_id - next_id0;
         self.next_id = next_id;
         for ch in self.chunks.iter() {
@@ -2777,6 +2786,7 @@ enum Stop {
 #[inline(never)]
 fn detect_chunk(
     sh: &Shared,
+    st: &ParStep,
     tid: usize,
     pos: &Parts<V3>,
     kin: &Parts<Kin>,
@@ -2798,13 +2808,13 @@ fn detect_chunk(
             let wi = mask.trailing_zeros() as usize;
             mask &= mask - 1;
             let w = sh.walls[wi];
-            let (n, offset) = sh.planes[wi];
+            let (n, offset) = st.planes[wi];
             let delta = ri - (n.dot(&xi) - offset);
             let si = 6 * (i - lo) + wall_index(w) as usize;
             let mut sl = wall_slot[si];
             if delta <= 0.0 {
                 if sl != NONE {
-                    ch.close(sl, sh.hyst, sh.time_s);
+                    ch.close(sl, sh.hyst, st.clock.time_s);
                     wall_slot[si] = NONE;
                 }
                 continue;
@@ -2819,7 +2829,7 @@ fn detect_chunk(
                     kin.at(i),
                     quat.at(i),
                     n,
-                    sh.wall_v,
+                    st.wall_v,
                 );
                 let key = ((i as u64) << 32) | wall_index(w);
                 let c = fresh_contact(
@@ -2828,7 +2838,7 @@ fn detect_chunk(
                     key,
                     u64::MAX,
                     params,
-                    sh.time_s,
+                    st.clock.time_s,
                     sh.settling,
                 );
                 ch.events.push(begin_message(&c, v0, vcl));
@@ -2854,7 +2864,7 @@ fn detect_chunk(
             let mut sl = pair_slot[idx - pb];
             if d2 >= sum * sum {
                 if sl != NONE {
-                    ch.close(sl, sh.hyst, sh.time_s);
+                    ch.close(sl, sh.hyst, st.clock.time_s);
                     pair_slot[idx - pb] = NONE;
                 }
                 continue;
@@ -2877,7 +2887,7 @@ fn detect_chunk(
                     key,
                     u64::MAX,
                     params,
-                    sh.time_s,
+                    st.clock.time_s,
                     sh.settling,
                 );
                 ch.events.push(begin_message(&c, v0, vcl));
@@ -2907,6 +2917,7 @@ fn detect_chunk(
 #[inline(never)]
 fn laws_chunk<const FULL: bool>(
     sh: &Shared,
+    st: &ParStep,
     tid: usize,
     kin: &Parts<Kin>,
     quat: &Parts<Quat>,
@@ -2917,11 +2928,11 @@ fn laws_chunk<const FULL: bool>(
     let (lo, hi) = (sh.bounds[tid], sh.bounds[tid + 1]);
     let ctx = LawCtx {
         dt: sh.dt,
-        time_s: sh.time_s,
+        time_s: st.clock.time_s,
         settling: sh.settling,
         hyst: sh.hyst,
         cfg: sh.cfg,
-        wall_v: sh.wall_v,
+        wall_v: st.wall_v,
         kin,
         quat,
         inertia: sh.inertia,
