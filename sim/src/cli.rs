@@ -251,8 +251,10 @@ impl WriterArgs {
 /// The default thread count of the parallel step when a log is written: one per core but one
 /// (at least one), so that the writer thread does not take turns with the step's threads,
 /// which wait for each other at every phase of a step (on two cores the whole 10-minute bulk
-/// bin with its v2 log took 1,648 s on one thread and 1,715 s on two: BENCHMARKS.md (d)
-/// Session 13) **(ours)**.
+/// bin with its v2 log took 1,648 s on one thread and 1,715 s on two, one run after the
+/// other: BENCHMARKS.md (d) Session 13) **(ours)**. Alternated 40-s runs (Session 14) agree
+/// for the default v1 log, whose writer limits either way, but not for `--log-format v2
+/// --zstd-level 1`, with which two threads were 1.27× faster; the README says so.
 fn threads_beside_writer() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get().saturating_sub(1).max(1))
 }
