@@ -141,9 +141,9 @@ enum PresetCommand {
     Write {
         /// Preset name (see `preset list`).
         name: String,
-        /// Output file; standard output when omitted.
+        /// Output file; standard output when omitted or `-`.
         file: Option<PathBuf>,
-        /// Output file (same as the positional FILE).
+        /// Output file (same as the positional FILE; `-` is standard output too).
         #[arg(short = 'o', long = "out", conflicts_with = "file")]
         out: Option<PathBuf>,
         /// Overwrite an existing file.
@@ -400,7 +400,8 @@ fn cmd_preset(command: PresetCommand) -> Result<u8, Failure> {
         } => {
             let s = scenario::preset(&name).ok_or_else(|| unknown_preset(&name))?;
             let text = scenario::commented_toml(&s);
-            match file.or(out) {
+            // `-` is standard output, as for most Unix tools (it used to write a file named `-`).
+            match file.or(out).filter(|p| p.as_os_str() != "-") {
                 None => emit(&text).map(|()| 0),
                 Some(path) => {
                     if path.exists() && !force {

@@ -157,6 +157,19 @@ fn preset_write_then_validate_every_preset() {
     assert_eq!(o.status.code(), Some(0));
     let stdout = run_in(dir.path(), &["preset", "write", "drop"]).stdout;
     assert_eq!(std::fs::read(dir.path().join("d.toml")).unwrap(), stdout);
+    // `-` is standard output too, in both forms, and writes no file named `-`.
+    for args in [
+        &["preset", "write", "drop", "-"][..],
+        &["preset", "write", "drop", "-o", "-"],
+    ] {
+        let o = run_in(dir.path(), args);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+        assert_eq!(o.stdout, stdout, "{args:?}");
+        assert!(
+            !dir.path().join("-").exists(),
+            "{args:?} wrote a file named -"
+        );
+    }
     let o = run_in(dir.path(), &["preset", "write", "signal3", "d.toml"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("d.toml already exists"));
