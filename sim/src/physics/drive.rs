@@ -6,6 +6,7 @@
 //! are the exact time derivatives of this position (ramp term included). Before t₀ (settling) and
 //! without a drive the box is at rest at z = 0. The pose is evaluated in closed form every step,
 //! never integrated.
+use super::vec::V3;
 use crate::scenario::DriveConfig;
 use std::f64::consts::PI;
 
@@ -18,6 +19,14 @@ pub struct BoxPose {
     pub v_m_per_s: f64,
     /// Acceleration (m/s²).
     pub a_m_per_s2: f64,
+}
+
+impl BoxPose {
+    /// Velocity of the box and so of every wall (m/s): vertical, the pose's velocity.
+    #[inline]
+    pub fn wall_velocity(&self) -> V3 {
+        V3::new(0.0, 0.0, self.v_m_per_s)
+    }
 }
 
 /// A vertical sine drive with its start time.

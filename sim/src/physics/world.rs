@@ -448,7 +448,7 @@ pub struct World {
     /// Indices into `active` of this step's confirmed peaks.
     peak_at: Vec<u32>,
     /// The steps of [`World::step_many`] (parallel path).
-    clocks: Vec<ParStep>,
+    par_steps: Vec<ParStep>,
 }
 
 /// The per-apple constants of the two half kicks, packed so that their loops read one array for
@@ -521,15 +521,13 @@ struct Clock {
     renorm: bool,
 }
 
-/// One step of the parallel path: its clock and what the detection and the contact laws need
-/// of its box pose.
+/// One step of the parallel path: its clock and the wall planes of its box pose (the walls'
+/// velocity is [`BoxPose::wall_velocity`] of `clock.pose`).
 #[derive(Debug, Clone, Copy)]
 struct ParStep {
     clock: Clock,
     /// See [`World::wall_planes`].
     planes: [(V3, f64); 6],
-    /// Velocity of the walls (m/s).
-    wall_v: V3,
 }
 
 impl KickDrift {
@@ -957,7 +955,7 @@ impl World {
             staged: Vec::new(),
             ke_of: Vec::new(),
             peak_at: Vec::new(),
-            clocks: Vec::new(),
+            par_steps: Vec::new(),
         };
         w.kin = (0..n)
             .map(|i| Kin {
@@ -1447,7 +1445,7 @@ impl World {
         let wall_mask = std::mem::take(&mut self.wall_mask);
         active.clear();
         let pose = self.box_pose;
-        let wall_v = V3::new(0.0, 0.0, pose.v_m_per_s);
+        let wall_v = pose.wall_velocity();
         let n_apples = pos.len();
         let planes = self.wall_planes();
         // Both of length n_apples, so that one bounds check covers pos[j] and radius[j].
@@ -1552,7 +1550,7 @@ impl World {
         e0: usize,
     ) -> Result<(), Instability> {
         let n = self.pos.len();
-        let wall_v = V3::new(0.0, 0.0, self.box_pose.v_m_per_s);
+        let wall_v = self.box_pose.wall_velocity();
         let ctx = LawCtx {
             dt: self.dt_s,
             time_s: self.time_s,
@@ -2387,36 +2385,35 @@ impl World {
         inside: bool,
     ) -> Result<(), Instability> {
         self.repartition(t);
-        let mut clocks = std::mem::take(&mut self.clocks);
-        clocks.clear();
+        let mut par_steps = std::mem::take(&mut self.par_steps);
+        par_steps.clear();
         let s0 = self.steps;
-        clocks.extend((0..k).map(|j| {
+        par_steps.extend((0..k).map(|j| {
             let clock = self.clock_after(s0 + j);
             ParStep {
                 clock,
                 planes: self.wall_planes_at(clock.pose),
-                wall_v: V3::new(0.0, 0.0, clock.pose.v_m_per_s),
             }
         }));
         let mut res = Ok(());
         let (mut s, mut k1) = (0, true);
-        while s < clocks.len() {
-            let stop = self.region(&clocks[s..], k1, pool, inside);
+        while s < par_steps.len() {
+            let stop = self.region(&par_steps[s..], k1, pool, inside);
             match stop {
                 Stop::Done => {
-                    self.set_clock(&clocks[clocks.len() - 1].clock);
-                    s = clocks.len();
+                    self.set_clock(&par_steps[par_steps.len() - 1].clock);
+                    s = par_steps.len();
                 }
                 Stop::Rebuild(j) => {
                     // Step s + j has had its first half kick and drift.
-                    self.set_clock(&clocks[s + j].clock);
+                    self.set_clock(&par_steps[s + j].clock);
                     self.rebuild_neighbours(Some((pool, t)));
                     self.rebalance();
                     self.mark_inbound();
                     (s, k1) = (s + j, false);
                 }
                 Stop::Check(j) => {
-                    self.set_clock(&clocks[s + j].clock);
+                    self.set_clock(&par_steps[s + j].clock);
                     if let Err(e) = self.parallel_step_result() {
                         res = Err(e);
                         break;
@@ -2428,7 +2425,7 @@ impl World {
         // The kinetic energy is summed in apple order only when asked for
         // ([`World::kinetic_energy_j`]); the chunks' own sums serve the finiteness test.
         self.kinetic_energy = None;
-        self.clocks = clocks;
+        self.par_steps = par_steps;
         res
     }
 
@@ -2455,7 +2452,7 @@ impl World {
         self.finish_step(ke, pos_sum, res)
     }
 
-    /// One parallel region over the steps of `clocks`: chunk 0 on this thread and the others
+    /// One parallel region over the steps of `par_steps`: chunk 0 on this thread and the others
     /// on `pool` (or, `inside` the pool, all on the pool's threads). Unless `k1`, each thread
     /// first compacts its chunk's slab ([`World::compact_slabs`]). Each step: the first
     /// half kick and drift of each chunk (skipped for the first step unless `k1`: it was done
@@ -2466,7 +2463,7 @@ impl World {
     /// excessive overlap or non-finite sums ([`Stop::Check`]).
     fn region(
         &mut self,
-        clocks: &[ParStep],
+        par_steps: &[ParStep],
         k1: bool,
         pool: &rayon::ThreadPool,
         inside: bool,
@@ -2602,7 +2599,7 @@ impl World {
                 let mut ps = pair_l[tid].write().unwrap_or_else(|e| e.into_inner());
                 compact_chunk(me.ch, me.wall_slot, &mut ps);
             }
-            for (s, st) in clocks.iter().enumerate() {
+            for (s, st) in par_steps.iter().enumerate() {
                 if k1 || s > 0 {
                     let kd = base.at(&st.clock);
                     let mut p = pos_l[tid].write().unwrap_or_else(|e| e.into_inner());
@@ -2767,7 +2764,7 @@ fn compact_chunk(ch: &mut Chunk, wall_slot: &mut [u32], pair_slot: &mut [u32]) {
     ch.free.clear();
 }
 
-/// Where a parallel region ([`World::region`]) ended, as an index into its clocks.
+/// Where a parallel region ([`World::region`]) ended, as an index into its steps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Stop {
     /// After the last step.
@@ -2829,7 +2826,7 @@ fn detect_chunk(
                     kin.at(i),
                     quat.at(i),
                     n,
-                    st.wall_v,
+                    st.clock.pose.wall_velocity(),
                 );
                 let key = ((i as u64) << 32) | wall_index(w);
                 let c = fresh_contact(
@@ -2932,7 +2929,7 @@ fn laws_chunk<const FULL: bool>(
         settling: sh.settling,
         hyst: sh.hyst,
         cfg: sh.cfg,
-        wall_v: st.wall_v,
+        wall_v: st.clock.pose.wall_velocity(),
         kin,
         quat,
         inertia: sh.inertia,
