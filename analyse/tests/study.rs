@@ -47,6 +47,7 @@ fn study_summary_equals_per_log_analysis() {
         force: false,
         interrupt: Arc::new(AtomicBool::new(false)),
         threads_per_run: 1,
+        progress: None,
         writer: fruitdem_sim::log::WriterOptions::default(),
     };
     let outcomes = sweep::execute(&plan, &all, &out, &opts, &|_| {});
@@ -188,6 +189,7 @@ fn sweep_summary_by_manifest_equals_per_log_analysis() {
         force: false,
         interrupt: Arc::new(AtomicBool::new(false)),
         threads_per_run: 1,
+        progress: None,
         // The sweep writes fruitdem.v2 logs: the summary reads them like v1 logs.
         writer: fruitdem_sim::log::WriterOptions {
             format: fruitdem_sim::log::LogFormat::V2,
@@ -275,6 +277,7 @@ fn runs_that_stopped_on_an_error_are_left_out_and_listed() {
         force: false,
         interrupt: Arc::new(AtomicBool::new(false)),
         threads_per_run: 1,
+        progress: None,
         writer: fruitdem_sim::log::WriterOptions::default(),
     };
     let outcomes = sweep::execute(&plan, &all, &out, &opts, &|_| {});

@@ -7,6 +7,7 @@
 use anyhow::{anyhow, Context as _};
 use clap::{Args, Parser, Subcommand};
 use fruitdem_sim::log::{LogFormat, LogWriter, WriterOptions};
+use fruitdem_sim::progress;
 use fruitdem_sim::run::{run_with_options, Progress, RunControl, RunOptions, RunReport, SimError};
 use fruitdem_sim::scenario::{self, Scenario};
 use fruitdem_sim::sink::NullSink;
@@ -17,7 +18,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Exit code of a usage error or an invalid scenario.
 pub const EXIT_USAGE: u8 = 2;
@@ -128,6 +129,12 @@ struct BatchArgs {
     force: bool,
     #[command(flatten)]
     writer: WriterArgs,
+    /// Print a line with the sweep's progress (runs done, the share of the simulated time,
+    /// the time left) at most every S seconds of wall time; 0 = at every run's every progress
+    /// report (10,000 steps).
+    #[arg(long, value_name = "S", default_value_t = DEFAULT_PROGRESS_EVERY_S,
+          allow_negative_numbers = true, value_parser = parse_progress_every)]
+    progress_every_s: f64,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
@@ -201,9 +208,30 @@ struct RunArgs {
     /// same bits either way.
     #[arg(long)]
     no_avx2: bool,
+    /// Where standard error is not a terminal (a file, a pipe, a batch job's output), print a
+    /// progress line at most every S seconds of wall time; 0 = at every progress report
+    /// (10,000 steps). On a terminal a progress bar is drawn instead.
+    #[arg(long, value_name = "S", default_value_t = DEFAULT_PROGRESS_EVERY_S,
+          allow_negative_numbers = true, value_parser = parse_progress_every)]
+    progress_every_s: f64,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
+}
+
+/// Default of `--progress-every-s` **(ours: often enough to see that a 10-minute bulk bin,
+/// about half an hour of wall time, is moving, rare enough for a batch job's output file)**.
+const DEFAULT_PROGRESS_EVERY_S: f64 = 30.0;
+
+/// `--progress-every-s`: a finite number of seconds ≥ 0.
+fn parse_progress_every(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!(
+            "`{text}` is not a number of seconds ≥ 0; give e.g. --progress-every-s 30 \
+             (0 = at every progress report)"
+        )),
+    }
 }
 
 /// How the log is written (shared by `run`, `sweep` and `study`). Together with the scenario and
@@ -490,9 +518,14 @@ fn cmd_run(args: RunArgs) -> Result<u8, Failure> {
     register_signals(&interrupt).map_err(runtime)?;
 
     let bar = progress_bar(&args);
+    let progress = match &bar {
+        Some(b) => Some(progress_callback(b.clone())),
+        None if !args.quiet => Some(progress_lines(args.progress_every_s)),
+        None => None,
+    };
     let mut control = RunControl {
         interrupt: interrupt.clone(),
-        progress: bar.clone().map(progress_callback),
+        progress,
     };
 
     let started = Instant::now();
@@ -619,6 +652,18 @@ fn progress_callback(bar: ProgressBar) -> Box<dyn FnMut(Progress) + Send> {
             if p.settling { " (settling)" } else { "" },
             p.time_s / wall
         ));
+    })
+}
+
+/// Progress as plain lines on standard error, at most one per `every_s` seconds of wall time
+/// (for a standard error that is not a terminal).
+fn progress_lines(every_s: f64) -> Box<dyn FnMut(Progress) + Send> {
+    let start = Instant::now();
+    let throttle = progress::Throttle::new(Duration::from_secs_f64(every_s));
+    Box::new(move |p: Progress| {
+        if throttle.ready() {
+            eprintln!("{}", progress::run_line(&p, start.elapsed().as_secs_f64()));
+        }
     })
 }
 
@@ -796,7 +841,19 @@ fn cmd_batch(
     let done = std::sync::atomic::AtomicUsize::new(0);
     let quiet = a.quiet;
     let started = Instant::now();
+    let runs = Arc::new(progress::SweepProgress::new(&indices));
+    let hook = (!quiet).then(|| {
+        let runs = runs.clone();
+        let throttle = progress::Throttle::new(Duration::from_secs_f64(a.progress_every_s));
+        sweep::ProgressHook(Arc::new(move |i: usize, p: Progress| {
+            runs.update(i, &p);
+            if throttle.ready() {
+                eprintln!("{}", runs.line(started.elapsed().as_secs_f64()));
+            }
+        }))
+    });
     let on_done = |o: &sweep::RunOutcome| {
+        runs.end(o.index);
         let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
         let r = &plan.runs[o.index];
         match &o.result {
@@ -826,6 +883,7 @@ fn cmd_batch(
         interrupt: interrupt.clone(),
         threads_per_run: usize::try_from(a.threads_per_run).unwrap_or(1),
         writer: a.writer.options(WriterOptions::default().channel_capacity),
+        progress: hook,
     };
     let outcomes = sweep::execute(&plan, &indices, &a.out_dir, &opts, &on_done);
     let failed: Vec<&sweep::RunOutcome> = outcomes.iter().filter(|o| o.result.is_err()).collect();

@@ -6,11 +6,14 @@
 //! - [`physics`]: state, contact laws, neighbour grid, integrator, contact event detection;
 //! - [`sink`]: the messages the simulation emits and the trait that receives them;
 //! - [`log`]: the MCAP writer thread behind a bounded channel;
-//! - [`run`]: drives a scenario from placement through settling and shaking into a sink.
+//! - [`run`]: drives a scenario from placement through settling and shaking into a sink;
+//! - [`sweep`]: many runs side by side, each to its own log, with a manifest;
+//! - [`progress`]: the text of progress lines for runs and sweeps.
 #![warn(missing_docs)]
 
 pub mod log;
 pub mod physics;
+pub mod progress;
 pub mod run;
 pub mod scenario;
 pub mod sink;

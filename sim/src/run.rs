@@ -35,7 +35,8 @@ use std::time::Instant;
 pub struct Progress {
     /// Current simulated time (s), settling included.
     pub time_s: f64,
-    /// Total planned simulated time (s): settling (maximum) plus shaking.
+    /// Total planned simulated time (s): while settling, the settling's longest allowed time
+    /// plus the shaking; after it, the time the settling took plus the shaking.
     pub total_s: f64,
     /// Whether the run is still settling.
     pub settling: bool,
@@ -430,7 +431,7 @@ pub fn run_with_options(
             if let Some(cb) = control.progress.as_mut() {
                 cb(Progress {
                     time_s: world.time_s,
-                    total_s,
+                    total_s: shaking_start.map_or(total_s, |t0| t0 + scenario.time.duration_s),
                     settling: shaking_start.is_none(),
                 });
             }

@@ -16,7 +16,7 @@
 //!   (plus its log writer thread) and its log is byte-identical to running the same scenario
 //!   alone with `fruitdem-sim`. A failing run is reported and the others continue.
 use crate::log::{LogWriter, WriterOptions, WriterStats};
-use crate::run::{run_with_options, RunControl, RunOptions, RunReport};
+use crate::run::{run_with_options, Progress, RunControl, RunOptions, RunReport};
 use crate::scenario::{self, Scenario, ScenarioError, Warning};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -819,6 +819,19 @@ pub struct ExecOptions {
     pub threads_per_run: usize,
     /// How each log is written (format, zstd level, viewer channels), the same for every run.
     pub writer: WriterOptions,
+    /// Called from a run's thread with the run's plan index at each of its progress reports
+    /// (every [`crate::run::PROGRESS_EVERY_STEPS`] steps).
+    pub progress: Option<ProgressHook>,
+}
+
+/// A progress callback shared by the runs of a sweep (see [`ExecOptions::progress`]).
+#[derive(Clone)]
+pub struct ProgressHook(pub Arc<dyn Fn(usize, Progress) + Send + Sync>);
+
+impl std::fmt::Debug for ProgressHook {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ProgressHook")
+    }
 }
 
 /// The result of one run.
@@ -836,7 +849,8 @@ pub struct RunOutcome {
 
 /// Run one scenario to `path` exactly as `fruitdem-sim --scenario ... --out path` with the
 /// same writer flags does (same recorded TOML, same writer options), so the bytes are
-/// identical; the contact pass uses `threads` threads (no effect on the results).
+/// identical; the contact pass uses `threads` threads (no effect on the results), and
+/// `progress` gets the run's progress reports.
 pub fn run_to_file(
     s: &Scenario,
     path: &Path,
@@ -844,12 +858,13 @@ pub fn run_to_file(
     interrupt: Arc<AtomicBool>,
     threads: usize,
     writer: &WriterOptions,
+    progress: Option<Box<dyn FnMut(Progress) + Send>>,
 ) -> Result<(RunReport, WriterStats), String> {
     let toml_text = scenario::try_to_toml(s).map_err(|e| e.to_string())?;
     let mut writer = LogWriter::create(path, force, writer.clone()).map_err(|e| e.to_string())?;
     let mut control = RunControl {
         interrupt,
-        progress: None,
+        progress,
     };
     let options = RunOptions {
         threads: Some(threads.max(1)),
@@ -911,6 +926,9 @@ pub fn execute(
                 let r = &plan.runs[i];
                 let path = dir.join(&r.file);
                 let t0 = Instant::now();
+                let progress = opts.progress.clone().map(|h| {
+                    Box::new(move |p: Progress| (h.0)(i, p)) as Box<dyn FnMut(Progress) + Send>
+                });
                 let result = run_to_file(
                     &r.scenario,
                     &path,
@@ -918,6 +936,7 @@ pub fn execute(
                     opts.interrupt.clone(),
                     opts.threads_per_run,
                     &opts.writer,
+                    progress,
                 );
                 let outcome = RunOutcome {
                     index: i,

@@ -461,3 +461,80 @@ fn a_reader_that_goes_away_is_not_a_crash() {
         assert_eq!(out.status.code(), Some(0), "{args:?}: {err}");
     }
 }
+
+/// The `progress:` lines of a run's standard error: (simulated time, planned total, share in %).
+fn progress_lines(e: &str) -> Vec<(f64, f64, f64)> {
+    e.lines()
+        .filter_map(|l| l.strip_prefix("progress: "))
+        .map(|l| {
+            let num = |s: &str| s.trim().parse::<f64>().unwrap();
+            let (t, rest) = l.split_once(" of ").unwrap();
+            let (total, rest) = rest.split_once(" s simulated").unwrap();
+            let share = rest.split_once('(').unwrap().1.split_once(" %").unwrap().0;
+            (num(t), num(total), num(share))
+        })
+        .collect()
+}
+
+/// A standard error that is not a terminal (here a pipe) gets plain progress lines: at every
+/// progress report (every 10,000 steps) with `--progress-every-s 0`, none in a short run at the
+/// default interval (30 s) or with `--quiet`; a negative interval is a usage error.
+#[test]
+fn progress_lines_where_standard_error_is_not_a_terminal() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let args = ["--preset", "signal3", "--duration-s", "2", "--no-log"];
+    let o = run_in(d, &[&args[..], &["--progress-every-s", "0"]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let e = stderr(&o);
+    let lines = progress_lines(&e);
+    // The summary says how far it went: its steps over 10,000 are the reports.
+    let steps: u64 = e
+        .lines()
+        .find_map(|l| l.strip_prefix("simulated"))
+        .and_then(|l| l.split_once('(')?.1.split_once(" steps")?.0.parse().ok())
+        .unwrap_or_else(|| panic!("no step count in {e}"));
+    assert_eq!(lines.len() as u64, steps / 10_000, "{e}");
+    assert!(lines.len() >= 3, "{e}");
+    // Every 10,000 steps of dt = 1e-4 s is 1 s simulated.
+    for (k, &(t, total, share)) in lines.iter().enumerate() {
+        assert!((t - (k + 1) as f64).abs() < 1e-9, "line {k}: {e}");
+        // The total is printed to 0.05 s, the share to 0.05 %.
+        let slack = 0.05 + 100.0 * t * 0.05 / (total * (total - 0.05));
+        assert!((share - 100.0 * t / total).abs() <= slack, "line {k}: {e}");
+    }
+    // While settling, the total counts the settling's longest time (10 s) plus the 2 s of
+    // shaking; once shaking, its actual start plus the 2 s.
+    let shaking_from: f64 = e
+        .lines()
+        .find_map(|l| {
+            l.split_once("shaking from ")?
+                .1
+                .strip_suffix(" s")?
+                .parse()
+                .ok()
+        })
+        .unwrap_or_else(|| panic!("no shaking start in {e}"));
+    let (first, last) = (lines[0], lines[lines.len() - 1]);
+    assert!(e.contains("simulated, settling ("), "{e}");
+    assert!((first.1 - 12.0).abs() < 1e-9, "{e}");
+    assert!((last.1 - (shaking_from + 2.0)).abs() < 0.051, "{e}");
+    // The default interval, 30 s, is longer than this run; --quiet prints nothing at all.
+    let o = run_in(d, &args);
+    assert_eq!(o.status.code(), Some(0));
+    assert!(progress_lines(&stderr(&o)).is_empty(), "{}", stderr(&o));
+    let o = run_in(
+        d,
+        &[&args[..], &["--progress-every-s", "0", "--quiet"]].concat(),
+    );
+    assert_eq!(o.status.code(), Some(0));
+    assert_eq!(stderr(&o), "");
+    let o = run_in(d, &[&args[..], &["--progress-every-s", "-1"]].concat());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--progress-every-s"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("not a number of seconds ≥ 0"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -492,3 +492,79 @@ fn sigint_finishes_the_running_log_and_starts_no_more_runs() {
     assert!(bytes.ends_with(b"\x89MCAP0\r\n"), "log not finished");
     assert!(stderr(&out).contains("(interrupted)"), "{}", stderr(&out));
 }
+
+/// A sweep prints its progress (runs done, runs going on, the share of all runs' simulated
+/// time) at every run's every progress report with `--progress-every-s 0`, and nothing with
+/// `--quiet`.
+#[test]
+fn a_sweep_reports_its_progress() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let base = tiny_scenario(d, "0.27", "tiny.toml");
+    let args = [
+        "sweep",
+        "--scenario",
+        base.to_str().unwrap(),
+        "--seeds",
+        "2",
+        "--duration-s",
+        "2",
+        "--jobs",
+        "1",
+        "--no-viewer",
+        "--progress-every-s",
+        "0",
+        "--out-dir",
+    ];
+    let out = run_in(d, &[&args[..], &["runs"]].concat());
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let e = stderr(&out);
+    let lines: Vec<&str> = e
+        .lines()
+        .filter(|l| l.starts_with("sweep: ") || l.contains("] ok "))
+        .collect();
+    let first_ok = lines.iter().position(|l| l.contains("] ok ")).unwrap();
+    let (before, after) = lines.split_at(first_ok);
+    let after: Vec<&&str> = after[1..]
+        .iter()
+        .filter(|l| l.starts_with("sweep: "))
+        .collect();
+    // Each run of 2 s of shaking after its settling passes ≥ 2 reports (10,000 steps each).
+    assert!(before.len() >= 2 && after.len() >= 2, "{e}");
+    assert!(
+        before
+            .iter()
+            .all(|l| l.starts_with("sweep: 0 of 2 runs done, 1 running (")),
+        "{e}"
+    );
+    assert!(
+        after
+            .iter()
+            .all(|l| l.starts_with("sweep: 1 of 2 runs done, 1 running (")),
+        "{e}"
+    );
+    let share = |l: &str| -> f64 {
+        let s = l.split_once("); ").unwrap().1.split_once(" %").unwrap().0;
+        s.parse().unwrap()
+    };
+    let shares: Vec<f64> = before
+        .iter()
+        .map(|l| share(l))
+        .chain(after.iter().map(|l| share(l)))
+        .collect();
+    assert!(shares.windows(2).all(|w| w[0] <= w[1]), "{e}");
+    // The second run's reports come after the first run is done: more than half of the whole.
+    assert!(
+        shares[..before.len()].iter().all(|&s| s > 0.0 && s <= 50.0),
+        "{e}"
+    );
+    assert!(
+        shares[before.len()..]
+            .iter()
+            .all(|&s| s > 50.0 && s <= 100.0),
+        "{e}"
+    );
+    let out = run_in(d, &[&args[..], &["quiet", "--quiet"]].concat());
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert_eq!(stderr(&out), "");
+}

@@ -1,0 +1,300 @@
+//! Plain-text progress lines for long work: a run whose standard error is not a terminal (a
+//! file, a pipe, a batch job's output, where a progress bar cannot be drawn) and a sweep, whose
+//! runs go on side by side. The CLI prints them at most every so many seconds of wall time
+//! ([`Throttle`]); the text is built here, from figures passed in, so that it can be tested
+//! without a clock.
+use crate::run::Progress;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// A wall-clock duration as people read it: "42 s", "7 min 05 s", "2 h 03 min".
+pub fn human_duration(s: f64) -> String {
+    if !s.is_finite() || s < 0.0 {
+        return "?".to_string();
+    }
+    let t = s.round() as u64;
+    match t {
+        0..=59 => format!("{t} s"),
+        60..=3599 => format!("{} min {:02} s", t / 60, t % 60),
+        _ => format!("{} h {:02} min", t / 3600, (t % 3600) / 60),
+    }
+}
+
+/// Wall time still to go (s) if the rest goes at the average pace so far: `elapsed_s` for the
+/// `fraction` (0–1) done. `None` before any progress.
+pub fn time_left_s(elapsed_s: f64, fraction: f64) -> Option<f64> {
+    if fraction > 0.0 && elapsed_s.is_finite() && elapsed_s >= 0.0 {
+        Some(elapsed_s * (1.0 - fraction.min(1.0)) / fraction)
+    } else {
+        None
+    }
+}
+
+/// The fraction (0–1) of a run's planned simulated time that is done.
+pub fn fraction_done(p: &Progress) -> f64 {
+    if p.total_s > 0.0 {
+        (p.time_s / p.total_s).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
+}
+
+/// The line of one run after `elapsed_s` of wall time, e.g. "progress: 60.0 of 601.3 s
+/// simulated (10.0 %), 11.6× real time, 5.2 s elapsed, about 47 s left". The total counts the
+/// settling's longest allowed time, so a run whose apples settle earlier ends before 100 %.
+pub fn run_line(p: &Progress, elapsed_s: f64) -> String {
+    let f = fraction_done(p);
+    let rate = if elapsed_s > 0.0 {
+        format!("{:.1}× real time", p.time_s / elapsed_s)
+    } else {
+        "–× real time".to_string()
+    };
+    format!(
+        "progress: {:.1} of {:.1} s simulated{} ({:.1} %), {rate}, {} elapsed, about {} left",
+        p.time_s,
+        p.total_s,
+        if p.settling { ", settling" } else { "" },
+        100.0 * f,
+        human_duration(elapsed_s),
+        time_left_s(elapsed_s, f).map_or_else(|| "?".to_string(), human_duration),
+    )
+}
+
+/// The line of a sweep of `total` runs of which `done` have ended, while the runs in progress
+/// are at the fractions `running` (0–1 each), after `elapsed_s` of wall time, e.g. "sweep: 2 of
+/// 8 runs done, 2 running (41 %, 63 %); 30.5 % of all runs' simulated time, 8 min 12 s
+/// elapsed, about 18 min 40 s left". Every run counts the same in the share done (the runs of
+/// a sweep usually last alike), so with runs of very different lengths the time left is rough.
+pub fn sweep_line(total: usize, done: usize, running: &[f64], elapsed_s: f64) -> String {
+    let share = if total > 0 {
+        (done as f64 + running.iter().map(|f| f.clamp(0.0, 1.0)).sum::<f64>()) / total as f64
+    } else {
+        1.0
+    };
+    let each: Vec<String> = running
+        .iter()
+        .map(|f| format!("{:.0} %", 100.0 * f.clamp(0.0, 1.0)))
+        .collect();
+    format!(
+        "sweep: {done} of {total} runs done, {} running{}; {:.1} % of all runs' simulated time, \
+         {} elapsed, about {} left",
+        running.len(),
+        if each.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", each.join(", "))
+        },
+        100.0 * share,
+        human_duration(elapsed_s),
+        time_left_s(elapsed_s, share).map_or_else(|| "?".to_string(), human_duration),
+    )
+}
+
+/// Lets a line through at most once per interval of wall time (the first one after the first
+/// interval); an interval of zero lets every line through.
+#[derive(Debug)]
+pub struct Throttle {
+    every: Duration,
+    last: Mutex<Instant>,
+}
+
+impl Throttle {
+    /// A throttle whose first interval starts now.
+    pub fn new(every: Duration) -> Self {
+        Throttle {
+            every,
+            last: Mutex::new(Instant::now()),
+        }
+    }
+
+    /// Whether a line may go out now (and if so, the next interval starts).
+    pub fn ready(&self) -> bool {
+        let mut last = self.last.lock().unwrap_or_else(|e| e.into_inner());
+        let now = Instant::now();
+        if now.duration_since(*last) >= self.every {
+            *last = now;
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// Where the runs of a sweep are, shared by its worker threads: per run, not started, the
+/// fraction done, or ended. Runs are named by their index in the sweep's plan.
+#[derive(Debug)]
+pub struct SweepProgress {
+    /// The plan indices of the runs, ascending.
+    indices: Vec<usize>,
+    /// Per run (same order): `f64` bits of the fraction done, or [`NOT_STARTED`] / [`ENDED`].
+    runs: Vec<AtomicU64>,
+    ended: AtomicUsize,
+}
+
+/// [`SweepProgress`] slot of a run that has not started (not a valid `f64` fraction).
+const NOT_STARTED: u64 = u64::MAX;
+/// [`SweepProgress`] slot of a run that has ended (not a valid `f64` fraction).
+const ENDED: u64 = u64::MAX - 1;
+
+impl SweepProgress {
+    /// The runs with these plan indices, none started.
+    pub fn new(indices: &[usize]) -> Self {
+        let mut indices = indices.to_vec();
+        indices.sort_unstable();
+        indices.dedup();
+        SweepProgress {
+            runs: indices
+                .iter()
+                .map(|_| AtomicU64::new(NOT_STARTED))
+                .collect(),
+            indices,
+            ended: AtomicUsize::new(0),
+        }
+    }
+
+    fn slot(&self, index: usize) -> Option<&AtomicU64> {
+        let k = self.indices.binary_search(&index).ok()?;
+        self.runs.get(k)
+    }
+
+    /// Run `index` (of the plan) is at `p` (ignored once the run has ended).
+    pub fn update(&self, index: usize, p: &Progress) {
+        if let Some(r) = self.slot(index) {
+            let f = fraction_done(p).to_bits();
+            let _ = r.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |b| {
+                (b != ENDED).then_some(f)
+            });
+        }
+    }
+
+    /// Run `index` (of the plan) has ended, with or without success.
+    pub fn end(&self, index: usize) {
+        if let Some(r) = self.slot(index) {
+            if r.swap(ENDED, Ordering::Relaxed) != ENDED {
+                self.ended.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
+
+    /// [`sweep_line`] of the present state after `elapsed_s` of wall time (the runs in
+    /// progress in plan order).
+    pub fn line(&self, elapsed_s: f64) -> String {
+        let running: Vec<f64> = self
+            .runs
+            .iter()
+            .map(|r| r.load(Ordering::Relaxed))
+            .filter(|&b| b != NOT_STARTED && b != ENDED)
+            .map(f64::from_bits)
+            .collect();
+        sweep_line(
+            self.runs.len(),
+            self.ended.load(Ordering::Relaxed),
+            &running,
+            elapsed_s,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(time_s: f64, total_s: f64, settling: bool) -> Progress {
+        Progress {
+            time_s,
+            total_s,
+            settling,
+        }
+    }
+
+    #[test]
+    fn durations_read_as_seconds_minutes_and_hours() {
+        assert_eq!(human_duration(0.4), "0 s");
+        assert_eq!(human_duration(59.4), "59 s");
+        assert_eq!(human_duration(59.6), "1 min 00 s");
+        assert_eq!(human_duration(425.0), "7 min 05 s");
+        assert_eq!(human_duration(3599.0), "59 min 59 s");
+        assert_eq!(human_duration(7380.0), "2 h 03 min");
+        assert_eq!(human_duration(f64::NAN), "?");
+        assert_eq!(human_duration(-1.0), "?");
+    }
+
+    #[test]
+    fn time_left_is_the_average_pace_applied_to_the_rest() {
+        // A quarter done in 60 s: three quarters to go at 240 s per whole.
+        assert_eq!(time_left_s(60.0, 0.25), Some(180.0));
+        assert_eq!(time_left_s(60.0, 1.0), Some(0.0));
+        assert_eq!(time_left_s(60.0, 0.0), None);
+        assert_eq!(time_left_s(f64::INFINITY, 0.5), None);
+    }
+
+    #[test]
+    fn a_run_line_gives_the_share_the_speed_and_the_time_left() {
+        // 60 of 600 s simulated in 5 s of wall time: 12× real time, 45 s left.
+        let l = run_line(&at(60.0, 600.0, false), 5.0);
+        assert_eq!(
+            l,
+            "progress: 60.0 of 600.0 s simulated (10.0 %), 12.0× real time, 5 s elapsed, \
+             about 45 s left"
+        );
+        let s = run_line(&at(0.5, 602.0, true), 0.25);
+        assert!(s.contains("simulated, settling (0.1 %)"), "{s}");
+        // Nothing done yet: no estimate.
+        let z = run_line(&at(0.0, 600.0, true), 0.0);
+        assert!(z.ends_with("about ? left"), "{z}");
+        // A settling shorter than its maximum can stop a run short of 100 %, never above it.
+        assert!(run_line(&at(700.0, 600.0, false), 10.0).contains("(100.0 %)"));
+    }
+
+    #[test]
+    fn a_sweep_line_counts_runs_done_and_in_progress() {
+        // 8 runs: 2 done, two at 50 % and 25 %: (2 + 0.75) / 8 = 34.375 % in 110 s,
+        // so 110 × (1 − 0.34375) / 0.34375 = 210 s left.
+        let l = sweep_line(8, 2, &[0.5, 0.25], 110.0);
+        assert_eq!(
+            l,
+            "sweep: 2 of 8 runs done, 2 running (50 %, 25 %); 34.4 % of all runs' simulated \
+             time, 1 min 50 s elapsed, about 3 min 30 s left"
+        );
+        assert!(sweep_line(3, 0, &[], 1.0).ends_with("about ? left"));
+        assert!(sweep_line(3, 3, &[], 9.0).contains("100.0 %"));
+    }
+
+    #[test]
+    fn sweep_progress_follows_its_runs() {
+        // Plan indices 3, 5, 7, 9 (e.g. a selection of a larger plan).
+        let s = SweepProgress::new(&[9, 3, 7, 5]);
+        assert!(s
+            .line(1.0)
+            .starts_with("sweep: 0 of 4 runs done, 0 running;"));
+        s.update(3, &at(30.0, 120.0, false));
+        s.update(4, &at(30.0, 120.0, false)); // not in the sweep: ignored
+        s.update(7, &at(66.0, 120.0, false));
+        assert!(
+            s.line(1.0)
+                .starts_with("sweep: 0 of 4 runs done, 2 running (25 %, 55 %); 20.0 %"),
+            "{}",
+            s.line(1.0)
+        );
+        s.end(3);
+        s.end(3); // a second end of the same run counts once
+        s.update(3, &at(60.0, 120.0, false)); // a late report of an ended run: ignored
+        s.update(5, &at(18.0, 120.0, true));
+        assert!(
+            s.line(1.0)
+                .starts_with("sweep: 1 of 4 runs done, 2 running (15 %, 55 %); 42.5 %"),
+            "{}",
+            s.line(1.0)
+        );
+    }
+
+    #[test]
+    fn the_throttle_waits_its_interval_and_zero_lets_all_through() {
+        let t = Throttle::new(Duration::from_secs(3600));
+        assert!(!t.ready());
+        let z = Throttle::new(Duration::ZERO);
+        assert!(z.ready());
+        assert!(z.ready());
+    }
+}
