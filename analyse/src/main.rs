@@ -8,7 +8,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use fruitdem_analyse::model::{builtin, toml_file};
 use fruitdem_analyse::report::{self, text, Report};
 use fruitdem_analyse::sites::SiteRule;
-use fruitdem_analyse::summarise::{expand_inputs, summarise, GroupBy};
+use fruitdem_analyse::summarise::{expand_inputs, summarise_with, GroupBy};
 use fruitdem_analyse::{analyse_path, AnalyseError, Options};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -130,6 +130,35 @@ struct SummariseArgs {
     /// Write an SVG chart of the group means with ±1 sd.
     #[arg(long, value_name = "FILE.svg")]
     plot: Option<PathBuf>,
+    /// Print a line with the logs read so far and the time left at most every S seconds of
+    /// wall time (0: after every log).
+    #[arg(long, value_name = "S", default_value_t = 30.0, allow_negative_numbers = true,
+          value_parser = parse_progress_every)]
+    progress_every_s: f64,
+    /// No progress lines on stderr.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// `--progress-every-s`: a finite number of seconds ≥ 0.
+fn parse_progress_every(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!(
+            "`{text}` is not a number of seconds ≥ 0; give e.g. --progress-every-s 30 \
+             (0 = after every log)"
+        )),
+    }
+}
+
+/// A wall-clock duration as "42 s", "7 min 05 s" or "2 h 03 min".
+fn human_duration(s: f64) -> String {
+    let t = s.max(0.0).round() as u64;
+    match t {
+        0..=59 => format!("{t} s"),
+        60..=3599 => format!("{} min {:02} s", t / 60, t % 60),
+        _ => format!("{} h {:02} min", t / 3600, (t % 3600) / 60),
+    }
 }
 
 fn options(m: &ModelArgs, progress: bool) -> Result<Options, AnalyseError> {
@@ -249,7 +278,24 @@ fn main() -> ExitCode {
             let opts = options(&a.model, false)?;
             let group = GroupBy::parse(&a.group_by)?;
             let paths = expand_inputs(&a.inputs)?;
-            let s = summarise(&paths, &group, &opts)?;
+            let started = std::time::Instant::now();
+            let every = std::time::Duration::from_secs_f64(a.progress_every_s);
+            let mut last = started;
+            let total = paths.len();
+            let mut on_log = |k: usize, p: &str| {
+                let now = std::time::Instant::now();
+                if a.quiet || k == total || now.duration_since(last) < every {
+                    return;
+                }
+                last = now;
+                let el = now.duration_since(started).as_secs_f64();
+                eprintln!(
+                    "summarise: {k} of {total} logs read, {} elapsed, about {} left (last: {p})",
+                    human_duration(el),
+                    human_duration(el * (total - k) as f64 / k as f64)
+                );
+            };
+            let s = summarise_with(&paths, &group, &opts, &mut on_log)?;
             if a.json {
                 emit(&format!("{}\n", s.to_json()))?;
             } else {

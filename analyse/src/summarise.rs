@@ -310,6 +310,17 @@ pub fn summarise(
     group_by: &GroupBy,
     opts: &Options,
 ) -> Result<Summary, AnalyseError> {
+    summarise_with(paths, group_by, opts, &mut |_, _| {})
+}
+
+/// [`summarise`], calling `on_log(k, path)` after the k-th log (1-based, in `paths` order) has
+/// been read (for progress).
+pub fn summarise_with(
+    paths: &[String],
+    group_by: &GroupBy,
+    opts: &Options,
+    on_log: &mut dyn FnMut(usize, &str),
+) -> Result<Summary, AnalyseError> {
     // (group, model index) → (inputs, depths, volumes)
     type Acc = (Vec<String>, Vec<f64>, Vec<f64>);
     let mut acc: BTreeMap<(usize, String, usize), Acc> = BTreeMap::new();
@@ -324,6 +335,7 @@ pub fn summarise(
     }
     for (pi, p) in paths.iter().enumerate() {
         let a = analyse_path(p, opts)?;
+        on_log(pi + 1, p);
         if !a.log.complete {
             incomplete.push((
                 p.clone(),

@@ -309,6 +309,52 @@ fn two_inputs_csv_plot_and_stdin() {
     );
 }
 
+/// `summarise` tells how far it is: a line after each log but the last with
+/// `--progress-every-s 0`, none at the default interval (30 s) in a short job or with `--quiet`;
+/// a negative interval is a usage error.
+#[test]
+fn summarise_reports_the_logs_read() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "lo_s1.mcap", &log_with(&[40.0], "lo", true));
+    write(dir.path(), "lo_s2.mcap", &log_with(&[50.0], "lo", true));
+    write(dir.path(), "hi_s1.mcap", &log_with(&[80.0], "hi", true));
+    let d = s(dir.path());
+    let lines = |args: &[&str]| -> Vec<String> {
+        let out = run(args);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stderr)
+            .lines()
+            .filter(|l| l.starts_with("summarise: "))
+            .map(str::to_string)
+            .collect()
+    };
+    let every = lines(&["summarise", d, "--progress-every-s", "0"]);
+    assert_eq!(every.len(), 2, "{every:?}");
+    assert!(
+        every[0].starts_with("summarise: 1 of 3 logs read, "),
+        "{every:?}"
+    );
+    assert!(
+        every[1].starts_with("summarise: 2 of 3 logs read, "),
+        "{every:?}"
+    );
+    assert!(
+        every.iter().all(|l| l.contains(" left (last: ")),
+        "{every:?}"
+    );
+    assert!(lines(&["summarise", d]).is_empty());
+    assert!(lines(&["summarise", d, "--progress-every-s", "0", "--quiet"]).is_empty());
+    let out = run(&["summarise", d, "--progress-every-s", "-1"]);
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("--progress-every-s") && e.contains("≥ 0"), "{e}");
+}
+
 #[test]
 fn summarise_groups_mean_and_sd() {
     let dir = tempfile::tempdir().unwrap();
