@@ -70,6 +70,11 @@ struct RunArgs {
     /// List every bruise site in the text report.
     #[arg(long)]
     sites: bool,
+    /// Where stderr is not a terminal, print a progress line at most every S seconds of wall
+    /// time (0: at every chunk); on a terminal one line is updated in place.
+    #[arg(long, value_name = "S", default_value_t = 30.0, allow_negative_numbers = true,
+          value_parser = parse_progress_every)]
+    progress_every_s: f64,
     /// No progress on stderr.
     #[arg(long)]
     quiet: bool,
@@ -214,7 +219,8 @@ fn run(args: RunArgs) -> anyhow::Result<u8> {
         eprintln!("error: give at least one log file (or `-` for stdin); see --help");
         return Ok(2);
     }
-    let opts = options(&args.model, !args.quiet)?;
+    let mut opts = options(&args.model, !args.quiet)?;
+    opts.read.progress_lines_every_s = args.progress_every_s;
     let mut analyses = Vec::new();
     for input in &args.inputs {
         analyses.push(analyse_path(input, &opts)?);

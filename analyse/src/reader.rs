@@ -45,8 +45,12 @@ pub struct ReadOptions {
     pub record_length_limit: usize,
     /// Decode ContactEnd messages (needed by contact-based models only).
     pub decode_ends: bool,
-    /// Print progress on stderr when it is a terminal.
+    /// Print progress on stderr: a line updated in place on a terminal, otherwise a line at
+    /// most every [`ReadOptions::progress_lines_every_s`].
     pub progress: bool,
+    /// Wall seconds between two progress lines where stderr is not a terminal (0: at every
+    /// chunk).
+    pub progress_lines_every_s: f64,
     /// Size of the input, when known (for progress).
     pub total_bytes: Option<u64>,
 }
@@ -58,6 +62,7 @@ impl Default for ReadOptions {
             record_length_limit: 64 << 20,
             decode_ends: true,
             progress: false,
+            progress_lines_every_s: 30.0,
             total_bytes: None,
         }
     }
@@ -120,30 +125,69 @@ fn kind_of(message: &str) -> Kind {
 
 struct Progress {
     enabled: bool,
+    /// Stderr is a terminal: one line updated in place; otherwise whole lines.
+    terminal: bool,
+    /// Least time between two updates.
+    every: Duration,
     total: Option<u64>,
+    start: Instant,
     last: Instant,
 }
 
 impl Progress {
+    fn new(opts: &ReadOptions) -> Self {
+        let terminal = std::io::stderr().is_terminal();
+        let now = Instant::now();
+        Progress {
+            enabled: opts.progress,
+            terminal,
+            every: if terminal {
+                Duration::from_millis(250)
+            } else {
+                Duration::from_secs_f64(opts.progress_lines_every_s.max(0.0))
+            },
+            total: opts.total_bytes,
+            start: now,
+            last: now,
+        }
+    }
+
     fn tick(&mut self, name: &str, bytes: u64) {
-        if !self.enabled || self.last.elapsed() < Duration::from_millis(250) {
+        if !self.enabled || self.last.elapsed() < self.every {
             return;
         }
         self.last = Instant::now();
         let mb = bytes as f64 / 1e6;
         let mut err = std::io::stderr().lock();
+        if self.terminal {
+            let _ = match self.total {
+                Some(t) if t > 0 => write!(
+                    err,
+                    "\r{name}: {mb:.1} / {:.1} MB ({:.0} %)   ",
+                    t as f64 / 1e6,
+                    100.0 * bytes as f64 / t as f64
+                ),
+                _ => write!(err, "\r{name}: {mb:.1} MB   "),
+            };
+            return;
+        }
+        let el = self.start.elapsed().as_secs_f64();
         let _ = match self.total {
-            Some(t) if t > 0 => write!(
+            Some(t) if t > 0 && bytes > 0 => writeln!(
                 err,
-                "\r{name}: {mb:.1} / {:.1} MB ({:.0} %)   ",
+                "progress: {name}: {mb:.1} of {:.1} MB read ({:.0} %), {:.0} s elapsed, about \
+                 {:.0} s left",
                 t as f64 / 1e6,
-                100.0 * bytes as f64 / t as f64
+                100.0 * bytes as f64 / t as f64,
+                el,
+                el * (t.saturating_sub(bytes)) as f64 / bytes as f64
             ),
-            _ => write!(err, "\r{name}: {mb:.1} MB   "),
+            _ => writeln!(err, "progress: {name}: {mb:.1} MB read, {el:.0} s elapsed"),
         };
     }
+
     fn done(&self) {
-        if self.enabled {
+        if self.enabled && self.terminal {
             let _ = writeln!(std::io::stderr().lock());
         }
     }
@@ -236,11 +280,7 @@ fn produce<R: Read>(
             .with_emit_chunks(true)
             .with_record_length_limit(limit),
     );
-    let mut progress = Progress {
-        enabled: opts.progress && std::io::stderr().is_terminal(),
-        total: opts.total_bytes,
-        last: Instant::now(),
-    };
+    let mut progress = Progress::new(opts);
     let buf_len = opts.buffer_bytes.max(1);
     let mut bytes_read = 0u64;
     let mut zstd = None;

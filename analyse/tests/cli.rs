@@ -309,6 +309,61 @@ fn two_inputs_csv_plot_and_stdin() {
     );
 }
 
+/// Reading a log with a standard error that is not a terminal (here a pipe) prints whole
+/// progress lines: at every read with `--progress-every-s 0`, none at the default interval
+/// (30 s) in a short job or with `--quiet`; a negative interval is a usage error.
+#[test]
+fn progress_lines_where_standard_error_is_not_a_terminal() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = write(dir.path(), "one.mcap", &log_with(&[40.0, 60.0], "x", true));
+    let size = std::fs::metadata(&log).unwrap().len() as f64 / 1e6;
+    let lines = |args: &[&str]| -> Vec<String> {
+        let out = run(args);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stderr)
+            .lines()
+            .filter(|l| l.starts_with("progress: "))
+            .map(str::to_string)
+            .collect()
+    };
+    let every = lines(&[s(&log), "--progress-every-s", "0"]);
+    assert!(!every.is_empty());
+    let whole = format!("of {size:.1} MB read (");
+    assert!(
+        every
+            .iter()
+            .all(|l| l.starts_with("progress: ") && l.contains("one.mcap: ") && l.contains(&whole)),
+        "{every:?}"
+    );
+    // The share read grows from line to line (up to the data section's end: the reader stops
+    // there, the summary section after it is not needed).
+    let pct: Vec<f64> = every
+        .iter()
+        .map(|l| {
+            l.split_once("read (")
+                .unwrap()
+                .1
+                .split_once(" %")
+                .unwrap()
+                .0
+                .parse()
+                .unwrap()
+        })
+        .collect();
+    assert!(pct.windows(2).all(|w| w[0] <= w[1]), "{every:?}");
+    assert!(pct[pct.len() - 1] > 0.0, "{every:?}");
+    assert!(lines(&[s(&log)]).is_empty());
+    assert!(lines(&[s(&log), "--progress-every-s", "0", "--quiet"]).is_empty());
+    let out = run(&[s(&log), "--progress-every-s", "-1"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--progress-every-s"));
+}
+
 /// `summarise` tells how far it is: a line after each log but the last with
 /// `--progress-every-s 0`, none at the default interval (30 s) in a short job or with `--quiet`;
 /// a negative interval is a usage error.
