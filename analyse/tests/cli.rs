@@ -309,6 +309,22 @@ fn two_inputs_csv_plot_and_stdin() {
     );
 }
 
+/// The lines of the standard error of a successful run with `args` that start with `prefix`.
+fn stderr_lines(args: &[&str], prefix: &str) -> Vec<String> {
+    let out = run(args);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stderr)
+        .lines()
+        .filter(|l| l.starts_with(prefix))
+        .map(str::to_string)
+        .collect()
+}
+
 /// Reading a log with a standard error that is not a terminal (here a pipe) prints whole
 /// progress lines: at every read with `--progress-every-s 0`, none at the default interval
 /// (30 s) in a short job or with `--quiet`; a negative interval is a usage error.
@@ -317,20 +333,7 @@ fn progress_lines_where_standard_error_is_not_a_terminal() {
     let dir = tempfile::tempdir().unwrap();
     let log = write(dir.path(), "one.mcap", &log_with(&[40.0, 60.0], "x", true));
     let size = std::fs::metadata(&log).unwrap().len() as f64 / 1e6;
-    let lines = |args: &[&str]| -> Vec<String> {
-        let out = run(args);
-        assert_eq!(
-            out.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8_lossy(&out.stderr)
-            .lines()
-            .filter(|l| l.starts_with("progress: "))
-            .map(str::to_string)
-            .collect()
-    };
+    let lines = |args: &[&str]| stderr_lines(args, "progress: ");
     let every = lines(&[s(&log), "--progress-every-s", "0"]);
     assert!(!every.is_empty());
     let whole = format!("of {size:.1} MB read (");
@@ -374,20 +377,7 @@ fn summarise_reports_the_logs_read() {
     write(dir.path(), "lo_s2.mcap", &log_with(&[50.0], "lo", true));
     write(dir.path(), "hi_s1.mcap", &log_with(&[80.0], "hi", true));
     let d = s(dir.path());
-    let lines = |args: &[&str]| -> Vec<String> {
-        let out = run(args);
-        assert_eq!(
-            out.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8_lossy(&out.stderr)
-            .lines()
-            .filter(|l| l.starts_with("summarise: "))
-            .map(str::to_string)
-            .collect()
-    };
+    let lines = |args: &[&str]| stderr_lines(args, "summarise: ");
     let every = lines(&["summarise", d, "--progress-every-s", "0"]);
     assert_eq!(every.len(), 2, "{every:?}");
     assert!(
