@@ -71,7 +71,7 @@ struct RunArgs {
     #[arg(long)]
     sites: bool,
     /// Where stderr is not a terminal, print a progress line at most every S seconds of wall
-    /// time (0: at every chunk); on a terminal one line is updated in place.
+    /// time (0: at every read of the input); on a terminal one line is updated in place.
     #[arg(long, value_name = "S", default_value_t = 30.0, allow_negative_numbers = true,
           value_parser = parse_progress_every)]
     progress_every_s: f64,

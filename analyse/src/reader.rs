@@ -49,7 +49,7 @@ pub struct ReadOptions {
     /// most every [`ReadOptions::progress_lines_every_s`].
     pub progress: bool,
     /// Wall seconds between two progress lines where stderr is not a terminal (0: at every
-    /// chunk).
+    /// read of the input).
     pub progress_lines_every_s: f64,
     /// Size of the input, when known (for progress).
     pub total_bytes: Option<u64>,
