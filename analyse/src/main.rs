@@ -6,6 +6,7 @@
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use fruitdem_analyse::model::{builtin, toml_file};
+use fruitdem_analyse::reader::human_duration;
 use fruitdem_analyse::report::{self, text, Report};
 use fruitdem_analyse::sites::SiteRule;
 use fruitdem_analyse::summarise::{expand_inputs, summarise_with, GroupBy};
@@ -151,18 +152,8 @@ fn parse_progress_every(text: &str) -> Result<f64, String> {
         Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
         _ => Err(format!(
             "`{text}` is not a number of seconds ≥ 0; give e.g. --progress-every-s 30 \
-             (0 = after every log)"
+             (0 = at every report)"
         )),
-    }
-}
-
-/// A wall-clock duration as "42 s", "7 min 05 s" or "2 h 03 min".
-fn human_duration(s: f64) -> String {
-    let t = s.max(0.0).round() as u64;
-    match t {
-        0..=59 => format!("{t} s"),
-        60..=3599 => format!("{} min {:02} s", t / 60, t % 60),
-        _ => format!("{} h {:02} min", t / 3600, (t % 3600) / 60),
     }
 }
 

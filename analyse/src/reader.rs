@@ -123,6 +123,16 @@ fn kind_of(message: &str) -> Kind {
     }
 }
 
+/// A wall-clock duration as "42 s", "7 min 05 s" or "2 h 03 min" (progress lines).
+pub fn human_duration(s: f64) -> String {
+    let t = s.max(0.0).round() as u64;
+    match t {
+        0..=59 => format!("{t} s"),
+        60..=3599 => format!("{} min {:02} s", t / 60, t % 60),
+        _ => format!("{} h {:02} min", t / 3600, (t % 3600) / 60),
+    }
+}
+
 struct Progress {
     enabled: bool,
     /// Stderr is a terminal: one line updated in place; otherwise whole lines.
@@ -175,14 +185,17 @@ impl Progress {
         let _ = match self.total {
             Some(t) if t > 0 && bytes > 0 => writeln!(
                 err,
-                "progress: {name}: {mb:.1} of {:.1} MB read ({:.0} %), {:.0} s elapsed, about \
-                 {:.0} s left",
+                "progress: {name}: {mb:.1} of {:.1} MB read ({:.0} %), {} elapsed, about {} left",
                 t as f64 / 1e6,
                 100.0 * bytes as f64 / t as f64,
-                el,
-                el * (t.saturating_sub(bytes)) as f64 / bytes as f64
+                human_duration(el),
+                human_duration(el * (t.saturating_sub(bytes)) as f64 / bytes as f64)
             ),
-            _ => writeln!(err, "progress: {name}: {mb:.1} MB read, {el:.0} s elapsed"),
+            _ => writeln!(
+                err,
+                "progress: {name}: {mb:.1} MB read, {} elapsed",
+                human_duration(el)
+            ),
         };
     }
 
