@@ -21,6 +21,7 @@ use crate::model::{Basis, ImpactInput, Model};
 use crate::reader::{read_log, LogEvent, ReadOptions, ReadOutcome};
 use crate::sites::{unit, Site, SiteRule, SiteSet};
 use fruitdem_schemas::v1;
+use rustc_hash::FxHashMap;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::Read;
@@ -382,7 +383,10 @@ struct Engine<'a> {
     dense: Vec<u32>,
     shaking_start_s: Option<f64>,
     summary: Option<v1::RunSummary>,
-    open: BTreeMap<u64, OpenContact>,
+    /// Open contacts by id. Only looked up, never iterated, so the hash order cannot reach the
+    /// results; Fx hashing because the B-tree took a sixth of the decoding thread's
+    /// instructions when a model is contact-based (Session 16).
+    open: FxHashMap<u64, OpenContact>,
     peaks: u64,
     ends: u64,
     need_contacts: bool,
@@ -799,7 +803,7 @@ pub fn analyse_reader<R: Read>(
         dense: Vec::new(),
         shaking_start_s: None,
         summary: None,
-        open: BTreeMap::new(),
+        open: FxHashMap::default(),
         peaks: 0,
         ends: 0,
         need_contacts,
