@@ -104,8 +104,9 @@ pub struct SiteSet {
     grid: Option<Vec<Cell>>,
 }
 
-/// One grid cell: (site index, site centre).
-type Cell = Vec<(u32, [f64; 3])>;
+/// One grid cell: (site index, site centre, cos of the site's own reach), the last a copy of
+/// `SiteSet::cos_own` so that the search reads nothing beyond the cell.
+type Cell = Vec<(u32, [f64; 3], f64)>;
 
 /// Sites per apple beyond which the grid index is used (ours; a speed choice only).
 const GRID_FROM_SITES: usize = 48;
@@ -140,10 +141,10 @@ impl SiteSet {
     /// the unit sphere) bounds the reach.
     fn nearest(&self, point: [f64; 3], cos_imp: f64, search_chord: f64) -> Option<(usize, f64)> {
         let mut best: Option<(usize, f64)> = None;
-        let mut consider = |i: usize, c: [f64; 3]| {
+        let mut consider = |i: usize, c: [f64; 3], cos_own: f64| {
             let dot = c[0] * point[0] + c[1] * point[1] + c[2] * point[2];
             // Within the larger of the two radii: the smaller cosine.
-            if dot >= cos_imp.min(self.cos_own[i])
+            if dot >= cos_imp.min(cos_own)
                 && best.is_none_or(|(bi, bd)| dot > bd || (dot == bd && i < bi))
             {
                 best = Some((i, dot));
@@ -159,8 +160,8 @@ impl SiteSet {
                     for b in range(point[1]) {
                         let row = (a * GRID_N + b) * GRID_N;
                         for c in range(point[2]) {
-                            for &(i, centre) in &grid[row + c] {
-                                consider(i as usize, centre);
+                            for &(i, centre, cos_own) in &grid[row + c] {
+                                consider(i as usize, centre, cos_own);
                             }
                         }
                     }
@@ -168,7 +169,7 @@ impl SiteSet {
             }
             _ => {
                 for (i, s) in self.sites.iter().enumerate() {
-                    consider(i, s.centre_body_unit);
+                    consider(i, s.centre_body_unit, self.cos_own[i]);
                 }
             }
         }
@@ -214,11 +215,12 @@ impl SiteSet {
                 self.max_own_chord = self.max_own_chord.max(chord_imp);
                 let idx = self.sites.len() - 1;
                 if let Some(g) = &mut self.grid {
-                    g[cell_of(point)].push((idx as u32, point));
+                    g[cell_of(point)].push((idx as u32, point, cos_imp));
                 } else if self.sites.len() > GRID_FROM_SITES {
                     let mut g = vec![Vec::new(); GRID_N * GRID_N * GRID_N];
                     for (i, s) in self.sites.iter().enumerate() {
-                        g[cell_of(s.centre_body_unit)].push((i as u32, s.centre_body_unit));
+                        let c = s.centre_body_unit;
+                        g[cell_of(c)].push((i as u32, c, self.cos_own[i]));
                     }
                     self.grid = Some(g);
                 }
@@ -246,7 +248,15 @@ impl SiteSet {
                         s.volume_mm3 = sum_opt(s.volume_mm3, bruise.volume_mm3);
                     }
                 }
-                self.cos_own[i] = cos_imp.min(self.cos_own[i]);
+                if cos_imp < self.cos_own[i] {
+                    self.cos_own[i] = cos_imp;
+                    if let Some(g) = &mut self.grid {
+                        let centre = self.sites[i].centre_body_unit;
+                        for e in g[cell_of(centre)].iter_mut().filter(|e| e.0 == i as u32) {
+                            e.2 = cos_imp;
+                        }
+                    }
+                }
                 self.max_own_chord = self.max_own_chord.max(chord_imp);
                 i
             }
