@@ -95,7 +95,8 @@ pub fn unit(v: [f64; 3]) -> Option<[f64; 3]> {
 pub struct SiteSet {
     /// The sites, in order of their first impact.
     pub sites: Vec<Site>,
-    /// Per site: cos of the angle its own bruise radius spans on the apple.
+    /// Per site: cos of the angle its own bruise radius spans on the apple (copied into the
+    /// site's grid entry, see [`Cell`]).
     cos_own: Vec<f64>,
     /// Largest chord (on the unit sphere) any site's own radius spans.
     max_own_chord: f64,
@@ -250,9 +251,10 @@ impl SiteSet {
                 }
                 if cos_imp < self.cos_own[i] {
                     self.cos_own[i] = cos_imp;
+                    // The site's one grid entry holds a copy.
                     if let Some(g) = &mut self.grid {
-                        let centre = self.sites[i].centre_body_unit;
-                        for e in g[cell_of(centre)].iter_mut().filter(|e| e.0 == i as u32) {
+                        let cell = &mut g[cell_of(self.sites[i].centre_body_unit)];
+                        if let Some(e) = cell.iter_mut().find(|e| e.0 == i as u32) {
                             e.2 = cos_imp;
                         }
                     }
