@@ -296,8 +296,10 @@ struct OpenContact {
 /// those of a single pass.
 pub const MODEL_BATCH_IMPACTS: usize = 4096;
 
-/// Batches in flight between the decoding and the model thread (ours).
-const MODEL_BATCHES_IN_FLIGHT: usize = 2;
+/// Batches in flight between the decoding and the model thread (ours; a speed choice only:
+/// eight instead of two, together with [`crate::reader::CHUNKS_IN_FLIGHT`], made a pass 18–20 %
+/// faster on the 2-core development machine, Session 17, BENCHMARKS.md (d)).
+const MODEL_BATCHES_IN_FLIGHT: usize = 8;
 
 /// What the decoding sends to the model thread.
 enum Job {

@@ -3,8 +3,8 @@
 //! The file is fed in fixed-size buffers to the mcap crate's sans-io [`LinearReader`] on the
 //! calling thread, which also decompresses each chunk and checks its CRC *before* any of its
 //! messages are used (so a chunk cut short yields nothing); a second thread decodes and
-//! analyses the records. At most three chunks are in memory (one being decompressed, two in the
-//! bounded hand-over channel). Channels are dispatched by schema name; only
+//! analyses the records. At most [`CHUNKS_IN_FLIGHT`] + 1 chunks are in memory (one being
+//! decompressed, the others in the bounded hand-over channel). Channels are dispatched by schema name; only
 //! `fruitdem.v1.*` messages the analysis needs are decoded. A v2 log's `fruitdem.v2.*` contact
 //! batches are expanded into the same v1 events with [`fruitdem_schemas::v2::Expander`] (which
 //! keeps only the open contacts, so memory stays bounded). Reading stops at the DataEnd record:
@@ -378,6 +378,12 @@ fn produce<R: Read>(
     bytes_read
 }
 
+/// Decompressed chunks in the hand-over channel between the reading and the decoding thread
+/// (ours; a speed choice only, about 1 MB each for the default chunk size). Eight instead of
+/// two made a pass 18–20 % faster on the 2-core development machine (Session 17,
+/// BENCHMARKS.md (d)): a deeper queue rides out the moments when a thread waits for a core.
+pub const CHUNKS_IN_FLIGHT: usize = 8;
+
 /// Stream the log from `src` (called `name` in errors), handing each event to `on_event`.
 pub fn read_log<R: Read>(
     src: R,
@@ -385,7 +391,7 @@ pub fn read_log<R: Read>(
     opts: &ReadOptions,
     on_event: impl FnMut(LogEvent) -> Result<(), AnalyseError> + Send,
 ) -> Result<ReadOutcome, AnalyseError> {
-    let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(2);
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(CHUNKS_IN_FLIGHT);
     // Chunk buffers go back to the reading side for reuse (no allocation per chunk).
     let (back_tx, back_rx) = std::sync::mpsc::channel::<Vec<u8>>();
     std::thread::scope(|scope| {
