@@ -446,37 +446,33 @@ impl SiteSet {
 mod tests {
     use super::*;
 
-    /// A small LCG, so the test needs no random-number crate.
-    struct Lcg(u64);
-    impl Lcg {
-        fn next(&mut self) -> f64 {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64
-        }
-        /// A direction near one of the cube's face centres, edges or corners half of the
-        /// time (where caps span several faces), else anywhere.
-        fn direction(&mut self) -> [f64; 3] {
-            let mut p = [0.0; 3];
-            let near_edges = self.next() < 0.5;
-            for x in &mut p {
-                let u = 2.0 * self.next() - 1.0;
-                *x = if near_edges {
-                    (if self.next() < 0.5 { 0.0 } else { u.signum() }) + 0.1 * u
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A direction near one of the cube's face centres, edges or corners half of the time
+    /// (where caps span several faces), else anywhere.
+    fn direction(rng: &mut ChaCha8Rng) -> [f64; 3] {
+        let mut p = [0.0; 3];
+        let near_edges = rng.random::<f64>() < 0.5;
+        for x in &mut p {
+            let u = 2.0 * rng.random::<f64>() - 1.0;
+            *x = if near_edges {
+                (if rng.random::<f64>() < 0.5 {
+                    0.0
                 } else {
-                    u
-                };
-            }
-            unit(p).unwrap_or([0.0, 0.0, 1.0])
+                    u.signum()
+                }) + 0.1 * u
+            } else {
+                u
+            };
         }
+        unit(p).unwrap_or([0.0, 0.0, 1.0])
     }
 
     #[test]
     fn cube_map_search_visits_every_centre_within_the_chord() {
-        let mut rng = Lcg(5);
-        let centres: Vec<[f64; 3]> = (0..4000).map(|_| rng.direction()).collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let centres: Vec<[f64; 3]> = (0..4000).map(|_| direction(&mut rng)).collect();
         let map = CubeMap::build(centres.iter().enumerate().map(|(i, &c)| Entry {
             site: i as u32,
             centre: c,
@@ -486,9 +482,9 @@ mod tests {
         let mut visited = vec![false; centres.len()];
         let (mut within, mut seen) = (0usize, 0usize);
         for q in 0..4000 {
-            let p = rng.direction();
+            let p = direction(&mut rng);
             // Chords from 0.001 to the index's limit, most of them small.
-            let chord = 0.001 + (GRID_MAX_CHORD - 0.001) * rng.next().powi(3);
+            let chord = 0.001 + (GRID_MAX_CHORD - 0.001) * rng.random::<f64>().powi(3);
             visited.iter_mut().for_each(|v| *v = false);
             map.for_each_near(p, chord, |e| {
                 assert!(!visited[e.site as usize], "entry {} visited twice", e.site);
