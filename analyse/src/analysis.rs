@@ -298,8 +298,8 @@ pub const MODEL_BATCH_IMPACTS: usize = 4096;
 
 /// Batches in flight between the decoding and the model thread (ours; a speed choice only:
 /// eight instead of two, together with [`crate::reader::CHUNKS_IN_FLIGHT`], made a pass 18–20 %
-/// faster in alternated runs on the contended 2-core development machine, Session 17,
-/// BENCHMARKS.md (d)).
+/// faster in alternated runs on the 2-core development machine while its host was contended,
+/// and three models about 5 % faster on the idle host; Session 17, BENCHMARKS.md (d)).
 const MODEL_BATCHES_IN_FLIGHT: usize = 8;
 
 /// What the decoding sends to the model thread.

@@ -381,8 +381,9 @@ fn produce<R: Read>(
 /// Decompressed chunks in the hand-over channel between the reading and the decoding thread
 /// (ours; a speed choice only, about 1 MB each for the default chunk size). Eight instead of
 /// two (with [`crate::analysis`]'s batches likewise) made a pass 18–20 % faster in alternated
-/// runs on the contended 2-core development machine (Session 17, BENCHMARKS.md (d)): a deeper
-/// queue rides out the moments when a thread waits for a core.
+/// runs on the 2-core development machine while its host was contended, where a deeper queue
+/// rides out the moments when a thread waits for a core; on the idle host, three models gained
+/// about 5 % and one model nothing (Session 17, BENCHMARKS.md (d)).
 pub const CHUNKS_IN_FLIGHT: usize = 8;
 
 /// Stream the log from `src` (called `name` in errors), handing each event to `on_event`.
