@@ -3,8 +3,9 @@
 //! The file is fed in fixed-size buffers to the mcap crate's sans-io [`LinearReader`] on the
 //! calling thread, which also decompresses each chunk and checks its CRC *before* any of its
 //! messages are used (so a chunk cut short yields nothing); a second thread decodes and
-//! analyses the records. At most [`CHUNKS_IN_FLIGHT`] + 1 chunks are in memory (one being
-//! decompressed, the others in the bounded hand-over channel). Channels are dispatched by schema name; only
+//! analyses the records. At most [`CHUNKS_IN_FLIGHT`] + 2 decompressed chunks are in memory
+//! (one being decompressed, up to [`CHUNKS_IN_FLIGHT`] in the bounded hand-over channel, one
+//! being decoded). Channels are dispatched by schema name; only
 //! `fruitdem.v1.*` messages the analysis needs are decoded. A v2 log's `fruitdem.v2.*` contact
 //! batches are expanded into the same v1 events with [`fruitdem_schemas::v2::Expander`] (which
 //! keeps only the open contacts, so memory stays bounded). Reading stops at the DataEnd record:
