@@ -149,15 +149,15 @@ const _: () = assert!(
 );
 
 impl Row {
-    /// The entries of cells `vl..=vh`.
+    /// Where the entries of cells `vl..=vh` are in `entries`.
     #[inline(always)]
-    fn cells(&self, vl: usize, vh: usize) -> &[Entry] {
+    fn span(&self, vl: usize, vh: usize) -> std::ops::Range<usize> {
         let s = if vl == 0 {
             0
         } else {
             self.end[vl - 1] as usize
         };
-        &self.entries[s..self.end[vh] as usize]
+        s..self.end[vh] as usize
     }
 }
 
@@ -186,9 +186,9 @@ fn face_axes(a: usize) -> (usize, usize) {
     [(1, 2), (2, 0), (0, 1)][a]
 }
 
-/// Cube-map cell of a direction `p` (any length but zero): face 2·a (+1 when p_a < 0) of its
-/// largest component a (ties to the lower axis), then its cell in (u, v).
-fn cell_of(p: [f64; 3]) -> usize {
+/// Cube-map cell of a direction `p` (any length but zero): the row (face 2·a, +1 when p_a < 0,
+/// of its largest component a, ties to the lower axis; then u) and the cell v in that row.
+fn cell_of(p: [f64; 3]) -> (usize, usize) {
     let (x, y, z) = (p[0].abs(), p[1].abs(), p[2].abs());
     let a = if x >= y && x >= z {
         0
@@ -200,7 +200,7 @@ fn cell_of(p: [f64; 3]) -> usize {
     let (b, c) = face_axes(a);
     let t = p[a].abs();
     let face = 2 * a + usize::from(p[a] < 0.0);
-    (face * FACE_N + face_coord(p[b] / t)) * FACE_N + face_coord(p[c] / t)
+    (face * FACE_N + face_coord(p[b] / t), face_coord(p[c] / t))
 }
 
 impl CubeMap {
@@ -217,12 +217,11 @@ impl CubeMap {
 
     /// Add an entry at the end of its cell; `false` (and nothing added) when its row is full.
     fn insert(&mut self, e: Entry) -> bool {
-        let cell = cell_of(e.centre);
-        let row = &mut self.rows[cell / FACE_N];
+        let (r, v) = cell_of(e.centre);
+        let row = &mut self.rows[r];
         if row.entries.len() >= ROW_MAX_ENTRIES {
             return false;
         }
-        let v = cell % FACE_N;
         row.entries.insert(row.end[v] as usize, e);
         for s in &mut row.end[v..] {
             *s += 1;
@@ -232,14 +231,10 @@ impl CubeMap {
 
     /// The entry of site `site` (whose centre is `centre`).
     fn entry_mut(&mut self, site: u32, centre: [f64; 3]) -> Option<&mut Entry> {
-        let cell = cell_of(centre);
-        let row = &mut self.rows[cell / FACE_N];
-        let v = cell % FACE_N;
-        let (a, b) = (
-            if v == 0 { 0 } else { row.end[v - 1] as usize },
-            row.end[v] as usize,
-        );
-        row.entries[a..b].iter_mut().find(|e| e.site == site)
+        let (r, v) = cell_of(centre);
+        let row = &mut self.rows[r];
+        let span = row.span(v, v);
+        row.entries[span].iter_mut().find(|e| e.site == site)
     }
 
     /// Call `visit` for every entry whose centre may lie within the chord `chord` (on the unit
@@ -296,7 +291,7 @@ impl CubeMap {
         visit: &mut impl FnMut(&Entry),
     ) {
         for row in &self.rows[face * FACE_N + ul..=face * FACE_N + uh] {
-            for entry in row.cells(vl, vh) {
+            for entry in &row.entries[row.span(vl, vh)] {
                 visit(entry);
             }
         }

@@ -2,7 +2,7 @@
 //! every impact to the same site as a brute-force search written here from the rule in
 //! sites.rs.
 use fruitdem_analyse::model::Bruise;
-use fruitdem_analyse::sites::{SiteRule, SiteSet};
+use fruitdem_analyse::sites::{unit, SiteRule, SiteSet};
 
 struct Lcg(u64);
 impl Lcg {
@@ -13,11 +13,6 @@ impl Lcg {
             .wrapping_add(1442695040888963407);
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
-}
-
-fn normalise(p: [f64; 3]) -> [f64; 3] {
-    let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
-    [p[0] / n, p[1] / n, p[2] / n]
 }
 
 /// Feed 3,000 impacts at the points `point` draws to a [`SiteSet`] and check each against a
@@ -120,11 +115,12 @@ fn grid_matches_brute_force_at_cube_edges_and_corners() {
         check_against_brute_force(7, fixed, d_max_mm, |rng, k| {
             let a = anchors[(rng.next() * anchors.len() as f64) as usize % anchors.len()];
             let spread = if k % 5 == 0 { 0.0 } else { 0.4 };
-            normalise([
+            unit([
                 a[0] + spread * (2.0 * rng.next() - 1.0),
                 a[1] + spread * (2.0 * rng.next() - 1.0),
                 a[2] + spread * (2.0 * rng.next() - 1.0),
             ])
+            .expect("anchors are ±1 or 0 per axis, moved by at most 0.4: never the origin")
         });
     }
 }
