@@ -24,7 +24,10 @@
 #
 # Wall and CPU times come from /usr/bin/time (Debian's `time` package) around the whole
 # program; each includes the settling (fruitdem's until the apples are still: 1.28 s simulated
-# for signal3 and bulk_bin; the peers settle as many steps).
+# for signal3 and bulk_bin; the peers settle as many steps). They go to OUT/times.txt too, and
+# the script ends the timings with each peer's wall time over fruitdem's, round by round, and
+# the median of those ratios: on a machine whose speed drifts between minutes, several short
+# rounds (ROUNDS=5 SHAKE_S=60) give a steadier ratio than one long one.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 REPO=$PWD
@@ -59,6 +62,7 @@ timed() { # label, command...: prints "label wall_s user_s sys_s"; stops the scr
     echo "$label failed: $*" >&2; cat "$OUT/err.txt" >&2; exit 1
   fi
   echo "$label $(cat "$OUT/time.txt")"
+  echo "$label $(cat "$OUT/time.txt")" >> "$OUT/times.txt"
 }
 # The peers start from fruitdem's own fill (the radii and the positions at t = 0 of this
 # commit's preset), so that all three shake the same random bed; the fill's first line gives
@@ -89,6 +93,7 @@ peer_cmd() { # name: sets CMD to the command that runs the peer's input, from sc
   CMD+=(-log none "${FILL_VARS[@]}")
 }
 echo "## times: what wall_s user_s sys_s"
+: > "$OUT/times.txt"
 for r in $(seq 1 "$ROUNDS"); do
   timed "fruitdem_log" "$SIM" --preset "$PRESET" --duration-s "$SHAKE_S" --threads "$RANKS" --out "$OUT/$PRESET.mcap" --force --quiet
   timed "fruitdem_no_log" "$SIM" --preset "$PRESET" --duration-s "$SHAKE_S" --threads "$RANKS" --no-log --quiet
@@ -97,6 +102,27 @@ for r in $(seq 1 "$ROUNDS"); do
     timed "$p" "${CMD[@]}" -var shake_steps "$SHAKE_STEPS"
   done
 done
+
+# Each round's runs follow one another within minutes, so a ratio of two runs of one round is
+# less exposed to the machine's drift between rounds than a ratio of means; the median over
+# the rounds is the figure to quote.
+echo "## wall-time ratios, peer / fruitdem, per round and their median"
+awk -v peers="${peers[*]}" '
+  $1 == "fruitdem_log" { r++ } { t[r, $1] = $2 }
+  END {
+    n = split(peers, p, " ")
+    for (k = 1; k <= n; k++) for (base = 1; base <= 2; base++) {
+      b = base == 1 ? "fruitdem_log" : "fruitdem_no_log"
+      line = ""; m = 0
+      for (i = 1; i <= r; i++) if (t[i, b] > 0 && t[i, p[k]] > 0) {
+        v[++m] = t[i, p[k]] / t[i, b]; line = line sprintf(" %.2f", v[m])
+      }
+      if (m == 0) continue
+      for (i = 2; i <= m; i++) for (j = i; j > 1 && v[j - 1] > v[j]; j--) { x = v[j]; v[j] = v[j - 1]; v[j - 1] = x }
+      med = m % 2 ? v[(m + 1) / 2] : (v[m / 2] + v[m / 2 + 1]) / 2
+      printf "%s / %s:%s; median %.2f\n", p[k], b, line, med
+    }
+  }' "$OUT/times.txt"
 
 echo "## mean open contacts over $DIAG_S s of shaking (apple-apple, apple-wall)"
 "$SIM" --preset "$PRESET" --duration-s "$DIAG_S" --out "$OUT/diag.mcap" --force --quiet
