@@ -167,6 +167,18 @@ struct Active {
     n: V3,
 }
 
+impl Active {
+    /// A placeholder (buffers are sized before they are filled).
+    const EMPTY: Active = Active {
+        slot: NONE,
+        i: 0,
+        j: NONE,
+        ev: 0,
+        delta: 0.0,
+        n: V3::new(0.0, 0.0, 0.0),
+    };
+}
+
 /// Result of one contact law evaluation (56 bytes: the confirmed peak itself stays in the
 /// contact's tracker, [`PeakTracker::confirmed`]).
 #[derive(Debug, Clone, Copy, Default)]
@@ -447,6 +459,8 @@ pub struct World {
     ke_of: Vec<f64>,
     /// Indices into `active` of this step's confirmed peaks.
     peak_at: Vec<u32>,
+    /// Scratch of the serial detection: this step's contacts that begin or end, in walk order.
+    changes: Vec<Change>,
     /// The steps of [`World::step_many`] (parallel path).
     par_steps: Vec<ParStep>,
 }
@@ -955,6 +969,7 @@ impl World {
             staged: Vec::new(),
             ke_of: Vec::new(),
             peak_at: Vec::new(),
+            changes: Vec::new(),
             par_steps: Vec::new(),
         };
         w.kin = (0..n)
@@ -1415,8 +1430,8 @@ impl World {
         let mut slab = std::mem::take(&mut self.chunks[0].slab);
         let mut active = std::mem::take(&mut self.active);
         let e0 = self.events.len();
-        avx2_or_base!(self.detect / detect_avx2(&mut slab, &mut active));
-        let res = avx2_or_base!(self.laws / laws_avx2(&mut slab, &active, e0));
+        let n_active = avx2_or_base!(self.detect / detect_avx2(&mut slab, &mut active));
+        let res = avx2_or_base!(self.laws / laws_avx2(&mut slab, &active[..n_active], e0));
         self.active = active;
         self.chunks[0].slab = slab;
         res
@@ -1426,113 +1441,106 @@ impl World {
         /// Part 1 of [`World::contact_pass`]: detection in walk order into `active`.
         /// Kept out of line like [`World::laws`]: fewer register spills in each loop (−4 %
         /// instructions) and a profile that shows the parts apart.
+        /// Returns the number of open contacts, `active[..n]` (the buffer is kept longer).
         fn detect / detect_avx2(&mut self, slab: &mut Vec<Contact>, active: &mut Vec<Active>)
-            = detect_body
+            -> usize = detect_body
     }
 
-    #[allow(clippy::needless_range_loop)] // indices address parallel arrays while self mutates
     #[inline(always)]
-    fn detect_body(&mut self, slab: &mut Vec<Contact>, active: &mut Vec<Active>) {
-        let mut wall_slot = std::mem::take(&mut self.wall_slot);
-        let mut pair_slot = std::mem::take(&mut self.pair_slot);
-        // The arrays the walk only reads are moved out of `self` for it, so that the `&mut self`
-        // calls of a beginning or ending contact cannot change them: their pointers and lengths
-        // then stay in registers (signal3: 21.2 k → 20.6 k instructions per step in this
-        // function; they go back at the end).
-        let pos = std::mem::take(&mut self.pos);
-        let radius = std::mem::take(&mut self.radius);
-        let nlist = std::mem::take(&mut self.nlist);
-        let wall_mask = std::mem::take(&mut self.wall_mask);
-        active.clear();
-        let pose = self.box_pose;
-        let wall_v = pose.wall_velocity();
-        let n_apples = pos.len();
+    fn detect_body(&mut self, slab: &mut Vec<Contact>, active: &mut Vec<Active>) -> usize {
+        let mut changes = std::mem::take(&mut self.changes);
         let planes = self.wall_planes();
-        // Both of length n_apples, so that one bounds check covers pos[j] and radius[j].
-        let (posn, radn) = (&pos[..n_apples], &radius[..n_apples]);
-        let e0 = self.events.len();
-        // This step's events so far: only beginning and ending contacts emit any, so it is
-        // updated only after those (cold) calls.
-        let mut ev = 0u32;
-        // 1. Detection.
-        for i in 0..n_apples {
-            let xi = posn[i];
-            let ri = radn[i];
-            // Only the walls the apple can reach before the next rebuild (see `wall_mask`),
-            // in ascending wall order as before.
-            let mut mask = wall_mask[i];
-            while mask != 0 {
-                let wi = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                let w = self.walls[wi];
-                // Plane n·x = offset, n pointing into the box.
-                let (n, offset) = planes[wi];
-                let delta = ri - (n.dot(&xi) - offset);
-                let si = 6 * i + wall_index(w) as usize;
-                let mut sl = wall_slot[si];
-                if delta <= 0.0 {
-                    if sl != NONE {
-                        std::hint::cold_path();
-                        self.close_slot(slab, sl);
-                        ev = (self.events.len() - e0) as u32;
-                        wall_slot[si] = NONE;
-                    }
-                    continue;
-                }
-                if sl == NONE {
-                    std::hint::cold_path();
-                    sl = self.open_wall(slab, (i, ri), w, n, wall_v);
-                    ev = (self.events.len() - e0) as u32;
-                    wall_slot[si] = sl;
-                }
-                active.push(Active {
-                    slot: sl,
-                    i: i as u32,
-                    j: NONE,
-                    ev,
-                    delta,
-                    n,
-                });
-            }
-            let (s, e) = (nlist.start[i] as usize, nlist.start[i + 1] as usize);
-            for (&j, slot) in nlist.list[s..e].iter().zip(&mut pair_slot[s..e]) {
-                let j = j as usize;
-                let d = xi - posn[j];
-                let sum = ri + radn[j];
-                let d2 = d.norm_squared();
-                if d2 >= sum * sum {
-                    if *slot != NONE {
-                        std::hint::cold_path();
-                        self.close_slot(slab, *slot);
-                        ev = (self.events.len() - e0) as u32;
-                        *slot = NONE;
-                    }
-                    continue;
-                }
-                let dist = d2.sqrt();
-                let delta = sum - dist;
-                let n = d * (1.0 / dist);
-                if *slot == NONE {
-                    std::hint::cold_path();
-                    *slot = self.open_pair(slab, (i, ri), (j, radn[j]), n);
-                    ev = (self.events.len() - e0) as u32;
-                }
-                active.push(Active {
-                    slot: *slot,
-                    i: i as u32,
-                    j: j as u32,
-                    ev,
-                    delta,
-                    n,
-                });
-            }
+        // Room for every candidate (six walls per apple and the neighbour list), so that the
+        // walk writes into slices and calls nothing: a call, even a cold one, would make the
+        // loop keep its floating-point values on the stack (no vector register survives one).
+        let room = 6 * self.pos.len() + self.nlist.list.len();
+        if active.len() < room {
+            active.resize(room, Active::EMPTY);
         }
-        self.wall_slot = wall_slot;
-        self.pair_slot = pair_slot;
-        self.pos = pos;
-        self.radius = radius;
-        self.nlist = nlist;
-        self.wall_mask = wall_mask;
+        if changes.len() < room {
+            changes.resize(room, Change::EMPTY);
+        }
+        // 1. Overlaps and normals of every candidate, with no call that could change the arrays
+        // it reads (so that their pointers and lengths stay in registers): the open contacts go
+        // to `active`, the contacts that begin or end to `changes`.
+        let (n_active, n_changes) = detect_overlaps(
+            Walk {
+                pos: &self.pos,
+                radius: &self.radius,
+                nlist: &self.nlist,
+                wall_mask: &self.wall_mask,
+                walls: &self.walls,
+                planes: &planes,
+                wall_slot: &self.wall_slot,
+                pair_slot: &self.pair_slot,
+            },
+            active,
+            &mut changes,
+        );
+        // 2. The beginning and ending contacts, in walk order (rare: 81 % of the steps of
+        // signal3's first seconds have none), and each open contact's count of this step's
+        // Begin/End events before it.
+        if n_changes > 0 {
+            std::hint::cold_path();
+            self.apply_changes(slab, &mut active[..n_active], &changes[..n_changes]);
+        }
+        self.changes = changes;
+        n_active
+    }
+
+    /// Part 2 of [`World::detect_body`]: begin and end the contacts of `changes` in walk order,
+    /// emitting their events, and set the slots of the contacts that begin and every open
+    /// contact's [`Active::ev`].
+    #[cold]
+    #[inline(never)]
+    fn apply_changes(
+        &mut self,
+        slab: &mut Vec<Contact>,
+        active: &mut [Active],
+        changes: &[Change],
+    ) {
+        let e0 = self.events.len();
+        let wall_v = self.box_pose.wall_velocity();
+        let mut ev = 0u32;
+        let mut next = 0usize;
+        for ch in changes {
+            let at = ch.at as usize;
+            for a in &mut active[next..at] {
+                a.ev = ev;
+            }
+            next = at;
+            let i = ch.i as usize;
+            let ri = self.radius[i];
+            match (ch.open, ch.wall) {
+                (false, true) => {
+                    let sl = self.wall_slot[ch.index as usize];
+                    self.close_slot(slab, sl);
+                    self.wall_slot[ch.index as usize] = NONE;
+                }
+                (false, false) => {
+                    let sl = self.pair_slot[ch.index as usize];
+                    self.close_slot(slab, sl);
+                    self.pair_slot[ch.index as usize] = NONE;
+                }
+                (true, true) => {
+                    let w = self.walls[ch.other as usize];
+                    let sl = self.open_wall(slab, (i, ri), w, ch.n, wall_v);
+                    self.wall_slot[ch.index as usize] = sl;
+                    active[at].slot = sl;
+                }
+                (true, false) => {
+                    let j = ch.other as usize;
+                    let rj = self.radius[j];
+                    let sl = self.open_pair(slab, (i, ri), (j, rj), ch.n);
+                    self.pair_slot[ch.index as usize] = sl;
+                    active[at].slot = sl;
+                }
+            }
+            ev = (self.events.len() - e0) as u32;
+        }
+        for a in &mut active[next..] {
+            a.ev = ev;
+        }
     }
 
     with_avx2_clone! {
@@ -1744,6 +1752,169 @@ impl World {
         self.open = 0;
         open.len() as u64
     }
+}
+
+/// A contact of the serial detection that begins or ends at this step (see
+/// [`World::detect_body`]).
+#[derive(Debug, Clone, Copy)]
+struct Change {
+    /// Number of open contacts in `active` before it (a contact that begins is `active[at]`).
+    at: u32,
+    /// The contact begins (else it ends).
+    open: bool,
+    /// With a wall (else with an apple).
+    wall: bool,
+    /// Its index in `wall_slot` or `pair_slot`.
+    index: u32,
+    /// The apple.
+    i: u32,
+    /// The wall's index in `World::walls`, or the other apple.
+    other: u32,
+    /// Unit normal from the other body into the apple (a contact that begins).
+    n: V3,
+}
+
+impl Change {
+    /// A placeholder (buffers are sized before they are filled).
+    const EMPTY: Change = Change {
+        at: 0,
+        open: false,
+        wall: false,
+        index: 0,
+        i: 0,
+        other: 0,
+        n: V3::new(0.0, 0.0, 0.0),
+    };
+}
+
+/// What the serial detection's first part reads (see [`detect_overlaps`]).
+struct Walk<'a> {
+    pos: &'a [V3],
+    radius: &'a [f64],
+    nlist: &'a NeighbourList,
+    wall_mask: &'a [u8],
+    walls: &'a [WallName],
+    planes: &'a [(V3, f64); 6],
+    wall_slot: &'a [u32],
+    pair_slot: &'a [u32],
+}
+
+/// The first part of the serial detection, in walk order: every open contact goes to `active`
+/// (with `ev` = 0; a contact that begins with no slot yet), every contact that begins or ends
+/// to `changes`; returns how many of each (both slices must have room for every candidate).
+#[inline(always)]
+fn detect_overlaps(w: Walk, active: &mut [Active], changes: &mut [Change]) -> (usize, usize) {
+    let (mut na, mut nc) = (0usize, 0usize);
+    let n_apples = w.pos.len();
+    // Both of length n_apples, so that one bounds check covers pos[j] and radius[j].
+    let (posn, radn) = (w.pos, &w.radius[..n_apples]);
+    for i in 0..n_apples {
+        let xi = posn[i];
+        let ri = radn[i];
+        // Only the walls the apple can reach before the next rebuild (see `wall_mask`), in
+        // ascending wall order.
+        let mut mask = w.wall_mask[i];
+        while mask != 0 {
+            let wi = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            // Plane n·x = offset, n pointing into the box.
+            let (n, offset) = w.planes[wi];
+            let delta = ri - (n.dot(&xi) - offset);
+            let si = 6 * i + wall_index(w.walls[wi]) as usize;
+            let sl = w.wall_slot[si];
+            if delta <= 0.0 {
+                if sl != NONE {
+                    std::hint::cold_path();
+                    changes[nc] = Change {
+                        at: na as u32,
+                        open: false,
+                        wall: true,
+                        index: si as u32,
+                        i: i as u32,
+                        other: wi as u32,
+                        n,
+                    };
+                    nc += 1;
+                }
+                continue;
+            }
+            if sl == NONE {
+                std::hint::cold_path();
+                changes[nc] = Change {
+                    at: na as u32,
+                    open: true,
+                    wall: true,
+                    index: si as u32,
+                    i: i as u32,
+                    other: wi as u32,
+                    n,
+                };
+                nc += 1;
+            }
+            active[na] = Active {
+                slot: sl,
+                i: i as u32,
+                j: NONE,
+                ev: 0,
+                delta,
+                n,
+            };
+            na += 1;
+        }
+        let (s, e) = (w.nlist.start[i] as usize, w.nlist.start[i + 1] as usize);
+        for (k, (&j, &slot)) in w.nlist.list[s..e]
+            .iter()
+            .zip(&w.pair_slot[s..e])
+            .enumerate()
+        {
+            let j = j as usize;
+            let d = xi - posn[j];
+            let sum = ri + radn[j];
+            let d2 = d.norm_squared();
+            if d2 >= sum * sum {
+                if slot != NONE {
+                    std::hint::cold_path();
+                    changes[nc] = Change {
+                        at: na as u32,
+                        open: false,
+                        wall: false,
+                        index: (s + k) as u32,
+                        i: i as u32,
+                        other: j as u32,
+                        n: V3::zeros(),
+                    };
+                    nc += 1;
+                }
+                continue;
+            }
+            let dist = d2.sqrt();
+            let delta = sum - dist;
+            let n = d * (1.0 / dist);
+            if slot == NONE {
+                std::hint::cold_path();
+                changes[nc] = Change {
+                    at: na as u32,
+                    open: true,
+                    wall: false,
+                    index: (s + k) as u32,
+                    i: i as u32,
+                    other: j as u32,
+                    n,
+                };
+                nc += 1;
+            }
+            active[na] = Active {
+                slot,
+                i: i as u32,
+                j: j as u32,
+                ev: 0,
+                delta,
+                n,
+            };
+            na += 1;
+        }
+    }
+    (na, nc)
 }
 
 /// A new contact's state (nothing accumulated yet).
