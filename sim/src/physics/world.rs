@@ -159,7 +159,8 @@ struct Active {
     i: u32,
     /// The other apple, or `NONE` for a wall.
     j: u32,
-    /// Number of this step's Begin/End events emitted before this contact in walk order.
+    /// Number of this step's beginning and ending contacts met before this contact in walk
+    /// order, itself included if it begins (see [`events_before`]).
     ev: u32,
     /// Overlap (m).
     delta: f64,
@@ -461,6 +462,8 @@ pub struct World {
     peak_at: Vec<u32>,
     /// Scratch of the serial detection: this step's contacts that begin or end, in walk order.
     changes: Vec<Change>,
+    /// This step's events after each of `changes` (see [`events_before`]).
+    change_events: Vec<u32>,
     /// The steps of [`World::step_many`] (parallel path).
     par_steps: Vec<ParStep>,
 }
@@ -970,6 +973,7 @@ impl World {
             ke_of: Vec::new(),
             peak_at: Vec::new(),
             changes: Vec::new(),
+            change_events: Vec::new(),
             par_steps: Vec::new(),
         };
         w.kin = (0..n)
@@ -1465,14 +1469,17 @@ impl World {
         // to `active`, the contacts that begin or end to `changes`.
         let (n_active, n_changes) = detect_overlaps(
             Walk {
-                pos: &self.pos,
+                apples: 0..self.pos.len(),
+                pos: &self.pos[..],
                 radius: &self.radius,
-                nlist: &self.nlist,
+                start: &self.nlist.start,
+                list: &self.nlist.list,
                 wall_mask: &self.wall_mask,
                 walls: &self.walls,
                 planes: &planes,
                 wall_slot: &self.wall_slot,
                 pair_slot: &self.pair_slot,
+                pair_base: 0,
             },
             active,
             &mut changes,
@@ -1480,6 +1487,7 @@ impl World {
         // 2. The beginning and ending contacts, in walk order (rare: 81 % of the steps of
         // signal3's first seconds have none), and each open contact's count of this step's
         // Begin/End events before it.
+        self.change_events.clear();
         if n_changes > 0 {
             std::hint::cold_path();
             self.apply_changes(slab, &mut active[..n_active], &changes[..n_changes]);
@@ -1489,8 +1497,8 @@ impl World {
     }
 
     /// Part 2 of [`World::detect_body`]: begin and end the contacts of `changes` in walk order,
-    /// emitting their events, and set the slots of the contacts that begin and every open
-    /// contact's [`Active::ev`].
+    /// emitting their events, set the slots of the contacts that begin, and note in
+    /// `change_events` the events emitted after each change (see [`events_before`]).
     #[cold]
     #[inline(never)]
     fn apply_changes(
@@ -1501,46 +1509,39 @@ impl World {
     ) {
         let e0 = self.events.len();
         let wall_v = self.box_pose.wall_velocity();
-        let mut ev = 0u32;
-        let mut next = 0usize;
+        let mut change_events = std::mem::take(&mut self.change_events);
         for ch in changes {
-            let at = ch.at as usize;
-            for a in &mut active[next..at] {
-                a.ev = ev;
-            }
-            next = at;
             let i = ch.i as usize;
             let ri = self.radius[i];
+            let index = ch.index as usize;
             match (ch.open, ch.wall) {
                 (false, true) => {
-                    let sl = self.wall_slot[ch.index as usize];
+                    let sl = self.wall_slot[index];
                     self.close_slot(slab, sl);
-                    self.wall_slot[ch.index as usize] = NONE;
+                    self.wall_slot[index] = NONE;
                 }
                 (false, false) => {
-                    let sl = self.pair_slot[ch.index as usize];
+                    let sl = self.pair_slot[index];
                     self.close_slot(slab, sl);
-                    self.pair_slot[ch.index as usize] = NONE;
+                    self.pair_slot[index] = NONE;
                 }
                 (true, true) => {
                     let w = self.walls[ch.other as usize];
                     let sl = self.open_wall(slab, (i, ri), w, ch.n, wall_v);
-                    self.wall_slot[ch.index as usize] = sl;
-                    active[at].slot = sl;
+                    self.wall_slot[index] = sl;
+                    active[ch.at as usize].slot = sl;
                 }
                 (true, false) => {
                     let j = ch.other as usize;
                     let rj = self.radius[j];
                     let sl = self.open_pair(slab, (i, ri), (j, rj), ch.n);
-                    self.pair_slot[ch.index as usize] = sl;
-                    active[at].slot = sl;
+                    self.pair_slot[index] = sl;
+                    active[ch.at as usize].slot = sl;
                 }
             }
-            ev = (self.events.len() - e0) as u32;
+            change_events.push((self.events.len() - e0) as u32);
         }
-        for a in &mut active[next..] {
-            a.ev = ev;
-        }
+        self.change_events = change_events;
     }
 
     with_avx2_clone! {
@@ -1599,7 +1600,7 @@ impl World {
             let mut flushed = 0usize;
             for &k in &peaks {
                 let a = &active[k as usize];
-                let upto = a.ev as usize;
+                let upto = events_before(a, &self.change_events);
                 self.events
                     .extend(staged_it.by_ref().take(upto.saturating_sub(flushed)));
                 flushed = flushed.max(upto);
@@ -1754,7 +1755,17 @@ impl World {
     }
 }
 
-/// A contact of the serial detection that begins or ends at this step (see
+/// The number of this step's Begin/End events before `a` in walk order (its own Begin
+/// included): `change_events[c]` is the number of events after the step's changes 0..=c.
+#[inline]
+fn events_before(a: &Active, change_events: &[u32]) -> usize {
+    match a.ev {
+        0 => 0,
+        k => change_events[k as usize - 1] as usize,
+    }
+}
+
+/// A contact of a detection that begins or ends at this step (see
 /// [`World::detect_body`]).
 #[derive(Debug, Clone, Copy)]
 struct Change {
@@ -1787,30 +1798,40 @@ impl Change {
     };
 }
 
-/// What the serial detection's first part reads (see [`detect_overlaps`]).
-struct Walk<'a> {
-    pos: &'a [V3],
+/// What the first part of a detection reads (see [`detect_overlaps`]): the apples `apples`
+/// (all of them, or one chunk's), with `wall_slot` indexed from the first of them
+/// (6 · (i − `apples.start`) + wall) and `pair_slot` from the neighbour-list index `pair_base`.
+struct Walk<'a, P: At<V3> + ?Sized> {
+    apples: std::ops::Range<usize>,
+    pos: &'a P,
     radius: &'a [f64],
-    nlist: &'a NeighbourList,
+    start: &'a [u32],
+    list: &'a [u32],
     wall_mask: &'a [u8],
     walls: &'a [WallName],
     planes: &'a [(V3, f64); 6],
     wall_slot: &'a [u32],
     pair_slot: &'a [u32],
+    pair_base: usize,
 }
 
-/// The first part of the serial detection, in walk order: every open contact goes to `active`
-/// (with `ev` = 0; a contact that begins with no slot yet), every contact that begins or ends
-/// to `changes`; returns how many of each (both slices must have room for every candidate).
+/// The first part of a detection (serial, or of one chunk), in walk order: every open contact
+/// goes to `active` (a contact that begins with no slot yet), every contact that
+/// begins or ends to `changes`; returns how many of each (both slices must have room for every
+/// candidate). It calls nothing that could change what it reads, so the pointers and lengths
+/// stay in registers, and nothing at all (even in its cold branches): no vector register
+/// survives a call, so a call in the loop would keep its floating-point values on the stack.
 #[inline(always)]
-fn detect_overlaps(w: Walk, active: &mut [Active], changes: &mut [Change]) -> (usize, usize) {
+fn detect_overlaps<P: At<V3> + ?Sized>(
+    w: Walk<P>,
+    active: &mut [Active],
+    changes: &mut [Change],
+) -> (usize, usize) {
     let (mut na, mut nc) = (0usize, 0usize);
-    let n_apples = w.pos.len();
-    // Both of length n_apples, so that one bounds check covers pos[j] and radius[j].
-    let (posn, radn) = (w.pos, &w.radius[..n_apples]);
-    for i in 0..n_apples {
-        let xi = posn[i];
-        let ri = radn[i];
+    let lo = w.apples.start;
+    for i in w.apples {
+        let xi = *w.pos.at(i);
+        let ri = w.radius[i];
         // Only the walls the apple can reach before the next rebuild (see `wall_mask`), in
         // ascending wall order.
         let mut mask = w.wall_mask[i];
@@ -1820,7 +1841,7 @@ fn detect_overlaps(w: Walk, active: &mut [Active], changes: &mut [Change]) -> (u
             // Plane n·x = offset, n pointing into the box.
             let (n, offset) = w.planes[wi];
             let delta = ri - (n.dot(&xi) - offset);
-            let si = 6 * i + wall_index(w.walls[wi]) as usize;
+            let si = 6 * (i - lo) + wall_index(w.walls[wi]) as usize;
             let sl = w.wall_slot[si];
             if delta <= 0.0 {
                 if sl != NONE {
@@ -1855,21 +1876,22 @@ fn detect_overlaps(w: Walk, active: &mut [Active], changes: &mut [Change]) -> (u
                 slot: sl,
                 i: i as u32,
                 j: NONE,
-                ev: 0,
+                ev: nc as u32,
                 delta,
                 n,
             };
             na += 1;
         }
-        let (s, e) = (w.nlist.start[i] as usize, w.nlist.start[i + 1] as usize);
-        for (k, (&j, &slot)) in w.nlist.list[s..e]
+        let (s, e) = (w.start[i] as usize, w.start[i + 1] as usize);
+        let pb = w.pair_base;
+        for (k, (&j, &slot)) in w.list[s..e]
             .iter()
-            .zip(&w.pair_slot[s..e])
+            .zip(&w.pair_slot[s - pb..e - pb])
             .enumerate()
         {
             let j = j as usize;
-            let d = xi - posn[j];
-            let sum = ri + radn[j];
+            let d = xi - w.pos.at(j);
+            let sum = ri + w.radius[j];
             let d2 = d.norm_squared();
             if d2 >= sum * sum {
                 if slot != NONE {
@@ -1878,7 +1900,7 @@ fn detect_overlaps(w: Walk, active: &mut [Active], changes: &mut [Change]) -> (u
                         at: na as u32,
                         open: false,
                         wall: false,
-                        index: (s + k) as u32,
+                        index: (s - pb + k) as u32,
                         i: i as u32,
                         other: j as u32,
                         n: V3::zeros(),
@@ -1896,7 +1918,7 @@ fn detect_overlaps(w: Walk, active: &mut [Active], changes: &mut [Change]) -> (u
                     at: na as u32,
                     open: true,
                     wall: false,
-                    index: (s + k) as u32,
+                    index: (s - pb + k) as u32,
                     i: i as u32,
                     other: j as u32,
                     n,
@@ -1907,7 +1929,7 @@ fn detect_overlaps(w: Walk, active: &mut [Active], changes: &mut [Change]) -> (u
                 slot,
                 i: i as u32,
                 j: j as u32,
-                ev: 0,
+                ev: nc as u32,
                 delta,
                 n,
             };
@@ -2098,8 +2120,15 @@ struct Chunk {
     free: Vec<u32>,
     /// The previous slab's buffer, reused by [`World::compact_slabs`].
     spare: Vec<Contact>,
-    /// This step's open contacts of the chunk's apples, in walk order.
+    /// This step's open contacts of the chunk's apples, in walk order: `active[..n_active]`
+    /// (the buffer has room for every candidate).
     active: Vec<Active>,
+    /// See `active`.
+    n_active: usize,
+    /// Scratch of the detection: the contacts that begin or end this step, in walk order.
+    changes: Vec<Change>,
+    /// The chunk's events of this step after each of `changes` (see [`events_before`]).
+    change_events: Vec<u32>,
     /// This step's messages of the chunk's apples, in walk order (Begin ids not yet set).
     events: Vec<LogMessage>,
     staged: Vec<LogMessage>,
@@ -2965,114 +2994,102 @@ fn detect_chunk(
 ) {
     let (lo, hi) = (sh.bounds[tid], sh.bounds[tid + 1]);
     let pb = sh.pbase[tid];
-    ch.active.clear();
     ch.events.clear();
     ch.begins.clear();
-    for i in lo..hi {
-        let xi = *pos.at(i);
-        let ri = sh.radius[i];
-        let mut mask = sh.wall_mask[i];
-        while mask != 0 {
-            let wi = mask.trailing_zeros() as usize;
-            mask &= mask - 1;
-            let w = sh.walls[wi];
-            let (n, offset) = st.planes[wi];
-            let delta = ri - (n.dot(&xi) - offset);
-            let si = 6 * (i - lo) + wall_index(w) as usize;
-            let mut sl = wall_slot[si];
-            if delta <= 0.0 {
-                if sl != NONE {
-                    ch.close(sl, sh.hyst, st.clock.time_s);
-                    wall_slot[si] = NONE;
-                }
-                continue;
-            }
-            if sl == NONE {
-                let (params, v0, vcl) = wall_onset(
-                    sh.cfg,
-                    sh.model,
-                    w,
-                    ri,
-                    sh.mass[i],
-                    kin.at(i),
-                    quat.at(i),
-                    n,
-                    st.clock.pose.wall_velocity(),
-                );
-                let key = ((i as u64) << 32) | wall_index(w);
-                let c = fresh_contact(
-                    i,
-                    Body::Wall(w),
-                    key,
-                    u64::MAX,
-                    params,
-                    st.clock.time_s,
-                    sh.settling,
-                );
-                ch.events.push(begin_message(&c, v0, vcl));
-                sl = ch.alloc(c);
-                ch.begins.push(sl);
-                wall_slot[si] = sl;
-            }
-            ch.active.push(Active {
-                slot: sl,
-                i: i as u32,
-                j: NONE,
-                ev: ch.events.len() as u32,
-                delta,
-                n,
-            });
-        }
-        let (s, e) = (sh.start[i] as usize, sh.start[i + 1] as usize);
-        for idx in s..e {
-            let j = sh.list[idx] as usize;
-            let d = xi - pos.at(j);
-            let sum = ri + sh.radius[j];
-            let d2 = d.norm_squared();
-            let mut sl = pair_slot[idx - pb];
-            if d2 >= sum * sum {
-                if sl != NONE {
-                    ch.close(sl, sh.hyst, st.clock.time_s);
-                    pair_slot[idx - pb] = NONE;
-                }
-                continue;
-            }
-            let dist = d2.sqrt();
-            let delta = sum - dist;
-            let n = d * (1.0 / dist);
-            if sl == NONE {
-                let (params, v0, vcl) = pair_onset(
-                    sh.cfg,
-                    sh.model,
-                    (ri, sh.mass[i], kin.at(i), quat.at(i)),
-                    (sh.radius[j], sh.mass[j], kin.at(j), quat.at(j)),
-                    n,
-                );
-                let key = ((i as u64) << 32) | (8 + j as u64);
-                let c = fresh_contact(
-                    i,
-                    Body::Apple(j as u32),
-                    key,
-                    u64::MAX,
-                    params,
-                    st.clock.time_s,
-                    sh.settling,
-                );
-                ch.events.push(begin_message(&c, v0, vcl));
-                sl = ch.alloc(c);
-                ch.begins.push(sl);
-                pair_slot[idx - pb] = sl;
-            }
-            ch.active.push(Active {
-                slot: sl,
-                i: i as u32,
-                j: j as u32,
-                ev: ch.events.len() as u32,
-                delta,
-                n,
-            });
-        }
+    ch.change_events.clear();
+    // Room for every candidate, as in the serial detection.
+    let room = 6 * (hi - lo) + (sh.start[hi] - sh.start[lo]) as usize;
+    if ch.active.len() < room {
+        ch.active.resize(room, Active::EMPTY);
     }
+    if ch.changes.len() < room {
+        ch.changes.resize(room, Change::EMPTY);
+    }
+    let (n_active, n_changes) = detect_overlaps(
+        Walk {
+            apples: lo..hi,
+            pos,
+            radius: sh.radius,
+            start: sh.start,
+            list: sh.list,
+            wall_mask: sh.wall_mask,
+            walls: sh.walls,
+            planes: &st.planes,
+            wall_slot,
+            pair_slot,
+            pair_base: pb,
+        },
+        &mut ch.active,
+        &mut ch.changes,
+    );
+    ch.n_active = n_active;
+    if n_changes == 0 {
+        return;
+    }
+    std::hint::cold_path();
+    // The beginning and ending contacts in walk order, as in `World::apply_changes`.
+    let (mut active, changes) = (
+        std::mem::take(&mut ch.active),
+        std::mem::take(&mut ch.changes),
+    );
+    let time_s = st.clock.time_s;
+    for c in &changes[..n_changes] {
+        let at = c.at as usize;
+        let i = c.i as usize;
+        let ri = sh.radius[i];
+        let index = c.index as usize;
+        match (c.open, c.wall) {
+            (false, true) => {
+                ch.close(wall_slot[index], sh.hyst, time_s);
+                wall_slot[index] = NONE;
+            }
+            (false, false) => {
+                ch.close(pair_slot[index], sh.hyst, time_s);
+                pair_slot[index] = NONE;
+            }
+            (true, wall) => {
+                let (params, v0, vcl, other, key) = if wall {
+                    let w = sh.walls[c.other as usize];
+                    let (params, v0, vcl) = wall_onset(
+                        sh.cfg,
+                        sh.model,
+                        w,
+                        ri,
+                        sh.mass[i],
+                        kin.at(i),
+                        quat.at(i),
+                        c.n,
+                        st.clock.pose.wall_velocity(),
+                    );
+                    (params, v0, vcl, Body::Wall(w), wall_index(w))
+                } else {
+                    let j = c.other as usize;
+                    let (params, v0, vcl) = pair_onset(
+                        sh.cfg,
+                        sh.model,
+                        (ri, sh.mass[i], kin.at(i), quat.at(i)),
+                        (sh.radius[j], sh.mass[j], kin.at(j), quat.at(j)),
+                        c.n,
+                    );
+                    (params, v0, vcl, Body::Apple(j as u32), 8 + j as u64)
+                };
+                let key = ((i as u64) << 32) | key;
+                let contact = fresh_contact(i, other, key, u64::MAX, params, time_s, sh.settling);
+                ch.events.push(begin_message(&contact, v0, vcl));
+                let sl = ch.alloc(contact);
+                ch.begins.push(sl);
+                if wall {
+                    wall_slot[index] = sl;
+                } else {
+                    pair_slot[index] = sl;
+                }
+                active[at].slot = sl;
+            }
+        }
+        ch.change_events.push(ch.events.len() as u32);
+    }
+    ch.active = active;
+    ch.changes = changes;
 }
 
 /// Contact laws of the chunk's open contacts (spring rotations first, as in the serial pass),
@@ -3109,12 +3126,12 @@ fn laws_chunk<const FULL: bool>(
     let slab = &mut ch.slab;
     ch.out.clear();
     cross.clear();
-    for a in ch.active.iter() {
+    for a in ch.active[..ch.n_active].iter() {
         law::rotate_spring(&mut slab[a.slot as usize].xi, a.n);
     }
     ch.peaks.clear();
     ch.bad = None;
-    for (k, a) in ch.active.iter().enumerate() {
+    for (k, a) in ch.active[..ch.n_active].iter().enumerate() {
         let o = ctx.rest::<FULL>(&mut slab[a.slot as usize], a);
         let arm_i = a.n * (-kin.at(a.i as usize).r);
         let (ti, tj) = if a.j == NONE {
@@ -3181,7 +3198,7 @@ fn laws_chunk<const FULL: bool>(
         let mut flushed = 0usize;
         for &k in &ch.peaks {
             let a = &ch.active[k as usize];
-            let upto = a.ev as usize;
+            let upto = events_before(a, &ch.change_events);
             ch.events
                 .extend(staged_it.by_ref().take(upto.saturating_sub(flushed)));
             flushed = flushed.max(upto);
