@@ -1484,9 +1484,9 @@ impl World {
             active,
             &mut changes,
         );
-        // 2. The beginning and ending contacts, in walk order (rare: 81 % of the steps of
-        // signal3's first seconds have none), and each open contact's count of this step's
-        // Begin/End events before it.
+        // 2. The beginning and ending contacts, in walk order (19 % of the steps of signal3's
+        // first seconds have any, 57 % of the bulk bin's), with their events and each one's
+        // event count in `change_events` (see `events_before`).
         self.change_events.clear();
         if n_changes > 0 {
             std::hint::cold_path();
