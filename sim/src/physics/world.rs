@@ -1786,6 +1786,36 @@ struct Change {
 }
 
 impl Change {
+    /// A contact of apple `i` with wall number `w` (in `World::walls`) that begins (`open`)
+    /// or ends, met after `at` open contacts; `index` into `wall_slot`.
+    #[inline(always)]
+    fn wall(at: usize, open: bool, index: usize, i: usize, w: usize, n: V3) -> Self {
+        Change {
+            at: at as u32,
+            open,
+            wall: true,
+            index: index as u32,
+            i: i as u32,
+            other: w as u32,
+            n,
+        }
+    }
+
+    /// A contact of apples `i` and `j` that begins (`open`) or ends, met after `at` open
+    /// contacts; `index` into `pair_slot`.
+    #[inline(always)]
+    fn pair(at: usize, open: bool, index: usize, i: usize, j: usize, n: V3) -> Self {
+        Change {
+            at: at as u32,
+            open,
+            wall: false,
+            index: index as u32,
+            i: i as u32,
+            other: j as u32,
+            n,
+        }
+    }
+
     /// A placeholder (buffers are sized before they are filled).
     const EMPTY: Change = Change {
         at: 0,
@@ -1846,30 +1876,14 @@ fn detect_overlaps<P: At<V3> + ?Sized>(
             if delta <= 0.0 {
                 if sl != NONE {
                     std::hint::cold_path();
-                    changes[nc] = Change {
-                        at: na as u32,
-                        open: false,
-                        wall: true,
-                        index: si as u32,
-                        i: i as u32,
-                        other: wi as u32,
-                        n,
-                    };
+                    changes[nc] = Change::wall(na, false, si, i, wi, n);
                     nc += 1;
                 }
                 continue;
             }
             if sl == NONE {
                 std::hint::cold_path();
-                changes[nc] = Change {
-                    at: na as u32,
-                    open: true,
-                    wall: true,
-                    index: si as u32,
-                    i: i as u32,
-                    other: wi as u32,
-                    n,
-                };
+                changes[nc] = Change::wall(na, true, si, i, wi, n);
                 nc += 1;
             }
             active[na] = Active {
@@ -1896,15 +1910,7 @@ fn detect_overlaps<P: At<V3> + ?Sized>(
             if d2 >= sum * sum {
                 if slot != NONE {
                     std::hint::cold_path();
-                    changes[nc] = Change {
-                        at: na as u32,
-                        open: false,
-                        wall: false,
-                        index: (s - pb + k) as u32,
-                        i: i as u32,
-                        other: j as u32,
-                        n: V3::zeros(),
-                    };
+                    changes[nc] = Change::pair(na, false, s - pb + k, i, j, V3::zeros());
                     nc += 1;
                 }
                 continue;
@@ -1914,15 +1920,7 @@ fn detect_overlaps<P: At<V3> + ?Sized>(
             let n = d * (1.0 / dist);
             if slot == NONE {
                 std::hint::cold_path();
-                changes[nc] = Change {
-                    at: na as u32,
-                    open: true,
-                    wall: false,
-                    index: (s - pb + k) as u32,
-                    i: i as u32,
-                    other: j as u32,
-                    n,
-                };
+                changes[nc] = Change::pair(na, true, s - pb + k, i, j, n);
                 nc += 1;
             }
             active[na] = Active {
