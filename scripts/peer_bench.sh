@@ -61,8 +61,7 @@ timed() { # label, command...: prints "label wall_s user_s sys_s"; stops the scr
   if ! /usr/bin/time -o "$OUT/time.txt" -f "%e %U %S" "$@" >/dev/null 2>"$OUT/err.txt"; then
     echo "$label failed: $*" >&2; cat "$OUT/err.txt" >&2; exit 1
   fi
-  echo "$label $(cat "$OUT/time.txt")"
-  echo "$label $(cat "$OUT/time.txt")" >> "$OUT/times.txt"
+  echo "$label $(cat "$OUT/time.txt")" | tee -a "$OUT/times.txt"
 }
 # The peers start from fruitdem's own fill (the radii and the positions at t = 0 of this
 # commit's preset), so that all three shake the same random bed; the fill's first line gives

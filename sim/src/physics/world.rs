@@ -462,8 +462,6 @@ pub struct World {
     peak_at: Vec<u32>,
     /// Scratch of the serial detection: this step's contacts that begin or end, in walk order.
     changes: Vec<Change>,
-    /// This step's events after each of `changes` (see [`events_before`]).
-    change_events: Vec<u32>,
     /// The steps of [`World::step_many`] (parallel path).
     par_steps: Vec<ParStep>,
 }
@@ -973,7 +971,6 @@ impl World {
             ke_of: Vec::new(),
             peak_at: Vec::new(),
             changes: Vec::new(),
-            change_events: Vec::new(),
             par_steps: Vec::new(),
         };
         w.kin = (0..n)
@@ -1457,13 +1454,11 @@ impl World {
         // Room for every candidate (six walls per apple and the neighbour list), so that the
         // walk writes into slices and calls nothing: a call, even a cold one, would make the
         // loop keep its floating-point values on the stack (no vector register survives one).
-        let room = 6 * self.pos.len() + self.nlist.list.len();
-        if active.len() < room {
-            active.resize(room, Active::EMPTY);
-        }
-        if changes.len() < room {
-            changes.resize(room, Change::EMPTY);
-        }
+        make_room(
+            active,
+            &mut changes,
+            6 * self.pos.len() + self.nlist.list.len(),
+        );
         // 1. Overlaps and normals of every candidate, with no call that could change the arrays
         // it reads (so that their pointers and lengths stay in registers): the open contacts go
         // to `active`, the contacts that begin or end to `changes`.
@@ -1485,31 +1480,29 @@ impl World {
             &mut changes,
         );
         // 2. The beginning and ending contacts, in walk order (19 % of the steps of signal3's
-        // first seconds have any, 57 % of the bulk bin's), with their events and each one's
-        // event count in `change_events` (see `events_before`).
-        self.change_events.clear();
+        // first seconds have any, 57 % of the bulk bin's), with their events (each change
+        // notes the step's event count after it, see `events_before`).
         if n_changes > 0 {
             std::hint::cold_path();
-            self.apply_changes(slab, &mut active[..n_active], &changes[..n_changes]);
+            self.apply_changes(slab, &mut active[..n_active], &mut changes[..n_changes]);
         }
         self.changes = changes;
         n_active
     }
 
     /// Part 2 of [`World::detect_body`]: begin and end the contacts of `changes` in walk order,
-    /// emitting their events, set the slots of the contacts that begin, and note in
-    /// `change_events` the events emitted after each change (see [`events_before`]).
+    /// emitting their events, set the slots of the contacts that begin, and note in each
+    /// change the number of events emitted up to it (see [`events_before`]).
     #[cold]
     #[inline(never)]
     fn apply_changes(
         &mut self,
         slab: &mut Vec<Contact>,
         active: &mut [Active],
-        changes: &[Change],
+        changes: &mut [Change],
     ) {
         let e0 = self.events.len();
         let wall_v = self.box_pose.wall_velocity();
-        let mut change_events = std::mem::take(&mut self.change_events);
         for ch in changes {
             let i = ch.i as usize;
             let ri = self.radius[i];
@@ -1539,9 +1532,8 @@ impl World {
                     active[ch.at as usize].slot = sl;
                 }
             }
-            change_events.push((self.events.len() - e0) as u32);
+            ch.events_after = (self.events.len() - e0) as u32;
         }
-        self.change_events = change_events;
     }
 
     with_avx2_clone! {
@@ -1600,7 +1592,7 @@ impl World {
             let mut flushed = 0usize;
             for &k in &peaks {
                 let a = &active[k as usize];
-                let upto = events_before(a, &self.change_events);
+                let upto = events_before(a, &self.changes);
                 self.events
                     .extend(staged_it.by_ref().take(upto.saturating_sub(flushed)));
                 flushed = flushed.max(upto);
@@ -1756,12 +1748,22 @@ impl World {
 }
 
 /// The number of this step's Begin/End events before `a` in walk order (its own Begin
-/// included): `change_events[c]` is the number of events after the step's changes 0..=c.
+/// included), from this step's `changes` (carried out: each notes the events up to it).
 #[inline]
-fn events_before(a: &Active, change_events: &[u32]) -> usize {
+fn events_before(a: &Active, changes: &[Change]) -> usize {
     match a.ev {
         0 => 0,
-        k => change_events[k as usize - 1] as usize,
+        k => changes[k as usize - 1].events_after as usize,
+    }
+}
+
+/// Size the detection's buffers for `room` candidates (they only grow).
+fn make_room(active: &mut Vec<Active>, changes: &mut Vec<Change>, room: usize) {
+    if active.len() < room {
+        active.resize(room, Active::EMPTY);
+    }
+    if changes.len() < room {
+        changes.resize(room, Change::EMPTY);
     }
 }
 
@@ -1783,6 +1785,8 @@ struct Change {
     other: u32,
     /// Unit normal from the other body into the apple (a contact that begins).
     n: V3,
+    /// Once carried out: the number of this step's events up to and including its own.
+    events_after: u32,
 }
 
 impl Change {
@@ -1798,6 +1802,7 @@ impl Change {
             i: i as u32,
             other: w as u32,
             n,
+            events_after: 0,
         }
     }
 
@@ -1813,6 +1818,7 @@ impl Change {
             i: i as u32,
             other: j as u32,
             n,
+            events_after: 0,
         }
     }
 
@@ -1825,6 +1831,7 @@ impl Change {
         i: 0,
         other: 0,
         n: V3::new(0.0, 0.0, 0.0),
+        events_after: 0,
     };
 }
 
@@ -2123,10 +2130,9 @@ struct Chunk {
     active: Vec<Active>,
     /// See `active`.
     n_active: usize,
-    /// Scratch of the detection: the contacts that begin or end this step, in walk order.
+    /// Scratch of the detection: the contacts that begin or end this step, in walk order
+    /// (each notes the chunk's event count after it, see [`events_before`]).
     changes: Vec<Change>,
-    /// The chunk's events of this step after each of `changes` (see [`events_before`]).
-    change_events: Vec<u32>,
     /// This step's messages of the chunk's apples, in walk order (Begin ids not yet set).
     events: Vec<LogMessage>,
     staged: Vec<LogMessage>,
@@ -2994,15 +3000,12 @@ fn detect_chunk(
     let pb = sh.pbase[tid];
     ch.events.clear();
     ch.begins.clear();
-    ch.change_events.clear();
     // Room for every candidate, as in the serial detection.
-    let room = 6 * (hi - lo) + (sh.start[hi] - sh.start[lo]) as usize;
-    if ch.active.len() < room {
-        ch.active.resize(room, Active::EMPTY);
-    }
-    if ch.changes.len() < room {
-        ch.changes.resize(room, Change::EMPTY);
-    }
+    make_room(
+        &mut ch.active,
+        &mut ch.changes,
+        6 * (hi - lo) + (sh.start[hi] - sh.start[lo]) as usize,
+    );
     let (n_active, n_changes) = detect_overlaps(
         Walk {
             apples: lo..hi,
@@ -3026,12 +3029,12 @@ fn detect_chunk(
     }
     std::hint::cold_path();
     // The beginning and ending contacts in walk order, as in `World::apply_changes`.
-    let (mut active, changes) = (
+    let (mut active, mut changes) = (
         std::mem::take(&mut ch.active),
         std::mem::take(&mut ch.changes),
     );
     let time_s = st.clock.time_s;
-    for c in &changes[..n_changes] {
+    for c in &mut changes[..n_changes] {
         let at = c.at as usize;
         let i = c.i as usize;
         let ri = sh.radius[i];
@@ -3084,7 +3087,7 @@ fn detect_chunk(
                 active[at].slot = sl;
             }
         }
-        ch.change_events.push(ch.events.len() as u32);
+        c.events_after = ch.events.len() as u32;
     }
     ch.active = active;
     ch.changes = changes;
@@ -3196,7 +3199,7 @@ fn laws_chunk<const FULL: bool>(
         let mut flushed = 0usize;
         for &k in &ch.peaks {
             let a = &ch.active[k as usize];
-            let upto = events_before(a, &ch.change_events);
+            let upto = events_before(a, &ch.changes);
             ch.events
                 .extend(staged_it.by_ref().take(upto.saturating_sub(flushed)));
             flushed = flushed.max(upto);
