@@ -191,7 +191,12 @@ fn same_bytes_for_threads_with_the_full_contact_law() {
 /// The serial step's AVX2 clone (the default where the CPU has AVX2) gives the same bytes as
 /// its baseline x86-64 code: neither may fuse or reorder a floating-point operation. Mutation
 /// checks (2026-12-16): a fused `mul_add` in the clone's second half kick only, or a one-ulp
-/// change of one velocity after it when the clone runs, makes it fail.
+/// change of one velocity after it when the clone runs, makes it fail. The clone's contact
+/// laws run four contacts at a time in AVX2 registers (`plain_avx2`); mutation checks
+/// (2026-12-22), each making this test fail: another order of the sums in a dot product, the
+/// wall's velocity not blended in, no Coulomb cap, the statistics not stored, the normal force
+/// not clipped at 0, no spring rotation (in the lanes, or for the last contacts that do not
+/// fill a group of four), and c·(√δ·δ̇) instead of (c·√δ)·δ̇.
 #[test]
 fn avx2_clone_gives_the_bytes_of_the_baseline_code() {
     let s = scenario();

@@ -124,8 +124,10 @@ impl PeakTracker {
     }
 }
 
-/// Running integrals of one contact.
+/// Running integrals of one contact. `repr(C)`: the AVX2 plain laws of the world load and
+/// store it as one row of four.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
 pub struct ContactStats {
     /// Largest normal force (N).
     pub max_force_n: f64,

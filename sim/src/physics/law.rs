@@ -41,6 +41,7 @@ impl Side {
 
 /// Kuwabara–Kono coefficients of one contact, fixed at its first step.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 pub struct NormalParams {
     /// Stiffness k (N m^-3/2).
     pub k: f64,
@@ -48,17 +49,19 @@ pub struct NormalParams {
     pub c: f64,
 }
 
-/// Parameters of the whole contact, fixed at onset.
+/// Parameters of the whole contact, fixed at onset. `repr(C)`, in this order: the AVX2 plain
+/// laws of the world load k, c, `kt_coeff` and `mu` as one row of four.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 pub struct ContactParams {
     /// Normal law.
     pub normal: NormalParams,
-    /// Effective shear modulus G* (Pa): k_t = 8·G*·√(R*·δ).
-    pub g_star_pa: f64,
     /// 8·G*·√R* (N m^-3/2), so that k_t = `kt_coeff`·√δ per step.
     pub kt_coeff: f64,
     /// Coulomb friction coefficient.
     pub mu: f64,
+    /// Effective shear modulus G* (Pa): k_t = 8·G*·√(R*·δ).
+    pub g_star_pa: f64,
     /// Effective radius R* (m).
     pub r_star_m: f64,
     /// Effective mass m* (kg).

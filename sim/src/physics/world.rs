@@ -46,8 +46,15 @@
 //! second kick) exist twice, as baseline x86-64 code and as clones compiled for
 //! [`AVX2_FEATURES`] (faster on the 83-apple box; BENCHMARKS.md (d) Session 7); the world uses
 //! the clones when the CPU has the features ([`World::set_avx2`]). Both round every operation
-//! alike, so they give the same bits. The call into a clone (one `unsafe` block, in
-//! `avx2_or_base!`) is the only `unsafe` code here; its safety is the CPU check.
+//! alike, so they give the same bits. The clone of the contact laws evaluates the plain law
+//! four contacts at a time in AVX2 registers (module `plain_avx2`, the same operations in the
+//! same order, so the same bits). The call into a clone (one `unsafe` block, in
+//! `avx2_or_base!`) and the call into the plain laws in lanes are `unsafe` because of the CPU
+//! check; `plain_avx2` itself reads and writes its rows of four through raw pointers, at
+//! offsets checked when it compiles.
+#[cfg(target_arch = "x86_64")]
+mod plain_avx2;
+
 use super::drive::{BoxPose, Drive};
 use super::events::{ContactStats, Hysteresis, PeakSample, PeakTracker};
 use super::grid::NeighbourList;
@@ -151,7 +158,9 @@ const WEIGHT_APPLE: u64 = 1;
 const WEIGHT_CONTACT: u64 = 3;
 
 /// One open contact of the current step, in walk order: where its state is and its geometry.
+/// `repr(C)`: the AVX2 plain laws load `delta` and `n` as one row of four ([`plain_avx2`]).
 #[derive(Debug, Clone, Copy)]
+#[repr(C)]
 struct Active {
     /// Slab slot of the contact state.
     slot: u32,
@@ -195,7 +204,9 @@ struct LawOut {
 }
 
 /// Per-apple values the contact laws read, packed so that one bounds check covers them.
+/// `repr(C)`: the AVX2 plain laws load it as two rows of four ([`plain_avx2`]).
 #[derive(Debug, Clone, Copy, Default)]
+#[repr(C)]
 struct Kin {
     /// Predicted velocity v_n + a_n·dt (m/s).
     v: V3,
@@ -279,15 +290,13 @@ fn wall_index(w: WallName) -> u64 {
     }
 }
 
-/// State of one open contact.
+/// State of one open contact. `repr(C)`, in this order: the AVX2 plain laws load the spring
+/// `xi` with `begin_s` after it as one row of four, and write the row back ([`plain_avx2`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 pub struct Contact {
     /// Sort key: apple index in the high 32 bits, other (wall 0..5, apple 8+j) in the low bits.
     pub key: u64,
-    /// The apple (first body).
-    pub apple: u32,
-    /// The other body.
-    pub other: Body,
     /// Unique id within the run.
     pub id: u64,
     /// Parameters fixed at onset.
@@ -296,8 +305,6 @@ pub struct Contact {
     pub xi: V3,
     /// Begin time (s).
     pub begin_s: f64,
-    /// Whether it began during settling.
-    pub settling: bool,
     /// Running integrals.
     pub stats: ContactStats,
     /// Peak detector.
@@ -306,6 +313,12 @@ pub struct Contact {
     pub plastic: PlasticState,
     /// EPSD rolling and twisting spring torques.
     pub rolling: RollingState,
+    /// The apple (first body).
+    pub apple: u32,
+    /// The other body.
+    pub other: Body,
+    /// Whether it began during settling.
+    pub settling: bool,
 }
 
 /// Fixed settings of the step (ours where marked).
@@ -776,6 +789,32 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
         st.max_overlap_m = larger(st.max_overlap_m, delta);
         st.impulse_n_s += fn_ * dt;
         st.dissipated_j += fr.dissipated_j;
+        let (peak, bad) = self.peak_and_check(c, a, ki, kj, fn_);
+        LawOut {
+            f: n * fn_ + fr.ft,
+            roll,
+            peak,
+            bad,
+        }
+    }
+
+    /// The end of [`LawCtx::back`], after the statistics: the peak tracker and the overlap
+    /// check of contact `c` at `a` with normal force `fn_`. Returns (a peak is confirmed, the
+    /// overlap is beyond the limit or non-finite). Also used by the AVX2 plain laws
+    /// ([`plain_avx2`]), which do the rest of the law four contacts at a time.
+    #[inline(always)]
+    fn peak_and_check(
+        &self,
+        c: &mut Contact,
+        a: &Active,
+        ki: &Kin,
+        kj: Option<&Kin>,
+        fn_: f64,
+    ) -> (bool, bool) {
+        let i = a.i as usize;
+        let ri = ki.r;
+        let n = a.n;
+        let delta = a.delta;
         let now = self.time_s;
         let settling = self.settling;
         let peak = c.peaks.update(self.hyst, fn_, || PeakSample {
@@ -799,12 +838,7 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
         // (the share is positive and finite), with one comparison.
         #[allow(clippy::neg_cmp_op_on_partial_ord)]
         let bad = !(delta * c.params.apple_overlap_share <= self.cfg.max_overlap_fraction * r_min);
-        LawOut {
-            f: n * fn_ + fr.ft,
-            roll,
-            peak,
-            bad,
-        }
+        (peak, bad)
     }
 }
 
@@ -834,37 +868,54 @@ fn serial_laws<const FULL: bool>(
 ) {
     for (k, a) in active.iter().enumerate() {
         let o = ctx.rest::<FULL>(&mut slab[a.slot as usize], a);
-        let i = a.i as usize;
-        let arm_i = a.n * (-ctx.kin[i].r);
-        force[i] += o.f;
-        // Without rolling or twisting resistance the rolling torque is +0 and is not
-        // added: a torque sum starts at +0 and never becomes −0, so t + (x + 0) = t + x
-        // bit for bit; likewise t + r × (−f) = t − r × f (negation is exact).
+        add_law::<FULL>(k, a, &o, ctx.kin, (force, torque), has_roll, peaks, bad);
+    }
+}
+
+/// The serial pass's sums of contact `k` of the walk (`a`, its law's result `o`): its force
+/// and torque added to its apples', its peak and bad overlap noted (see [`serial_laws`]).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn add_law<const FULL: bool>(
+    k: usize,
+    a: &Active,
+    o: &LawOut,
+    kin: &[Kin],
+    (force, torque): (&mut [V3], &mut [V3]),
+    has_roll: bool,
+    peaks: &mut Vec<u32>,
+    bad: &mut Option<usize>,
+) {
+    let i = a.i as usize;
+    let arm_i = a.n * (-kin[i].r);
+    force[i] += o.f;
+    // Without rolling or twisting resistance the rolling torque is +0 and is not
+    // added: a torque sum starts at +0 and never becomes −0, so t + (x + 0) = t + x
+    // bit for bit; likewise t + r × (−f) = t − r × f (negation is exact).
+    if FULL && has_roll {
+        torque[i] += arm_i.cross(&o.f) + o.roll;
+    } else {
+        torque[i] += arm_i.cross(&o.f);
+    }
+    if a.j != NONE {
+        let j = a.j as usize;
+        let arm_j = a.n * kin[j].r;
+        force[j] -= o.f;
         if FULL && has_roll {
-            torque[i] += arm_i.cross(&o.f) + o.roll;
+            torque[j] += arm_j.cross(&(-o.f)) - o.roll;
         } else {
-            torque[i] += arm_i.cross(&o.f);
+            torque[j] -= arm_j.cross(&o.f);
         }
-        if a.j != NONE {
-            let j = a.j as usize;
-            let arm_j = a.n * ctx.kin[j].r;
-            force[j] -= o.f;
-            if FULL && has_roll {
-                torque[j] += arm_j.cross(&(-o.f)) - o.roll;
-            } else {
-                torque[j] -= arm_j.cross(&o.f);
-            }
+    }
+    if o.bad {
+        // Rare: a branch, not a select on `bad` at every contact.
+        std::hint::cold_path();
+        if bad.is_none() {
+            *bad = Some(k);
         }
-        if o.bad {
-            // Rare: a branch, not a select on `bad` at every contact.
-            std::hint::cold_path();
-            if bad.is_none() {
-                *bad = Some(k);
-            }
-        }
-        if o.peak {
-            peaks.push(k as u32);
-        }
+    }
+    if o.peak {
+        peaks.push(k as u32);
     }
 }
 
@@ -1564,23 +1615,38 @@ impl World {
             inertia: &self.inertia[..n],
             mass: &self.mass[..n],
         };
-        // First the spring rotations of all contacts (a short loop, so that their divide–sqrt
-        // chains overlap), then the rest of each law with its accumulation.
-        for a in active.iter() {
-            law::rotate_spring(&mut slab[a.slot as usize].xi, a.n);
-        }
-        // Accumulation in walk order, with the rest of the contact laws.
-        // Peaks and the first bad overlap are noted here and emitted after the loop (which
-        // then needs no `&mut self`).
+        // Peaks and the first bad overlap are noted in the laws' loop and emitted after it
+        // (which then needs no `&mut self`).
         let mut peaks = std::mem::take(&mut self.peak_at);
         peaks.clear();
         let mut bad: Option<usize> = None;
         let has_roll = has_rolling(&self.cfg);
         let sums = (&mut self.force[..n], &mut self.torque[..n]);
-        if needs_full_law(&self.cfg) {
-            serial_laws::<true>(&ctx, slab, active, sums, has_roll, &mut peaks, &mut bad);
+        let full = needs_full_law(&self.cfg);
+        #[cfg(target_arch = "x86_64")]
+        let lanes = !full && self.avx2;
+        #[cfg(not(target_arch = "x86_64"))]
+        let lanes = false;
+        if lanes {
+            // The plain laws four contacts at a time, with their accumulation in walk order
+            // (the same bits as the loops below).
+            // SAFETY: `avx2` is true only on a CPU with AVX2 (`World::set_avx2`).
+            #[cfg(target_arch = "x86_64")]
+            unsafe {
+                plain_avx2::plain_laws(&ctx, slab, active, sums, &mut peaks, &mut bad)
+            };
         } else {
-            serial_laws::<false>(&ctx, slab, active, sums, false, &mut peaks, &mut bad);
+            // First the spring rotations of all contacts (a short loop, so that their
+            // divide–sqrt chains overlap), then the rest of each law with its accumulation,
+            // in walk order.
+            for a in active.iter() {
+                law::rotate_spring(&mut slab[a.slot as usize].xi, a.n);
+            }
+            if full {
+                serial_laws::<true>(&ctx, slab, active, sums, has_roll, &mut peaks, &mut bad);
+            } else {
+                serial_laws::<false>(&ctx, slab, active, sums, false, &mut peaks, &mut bad);
+            }
         }
         // Begin/End events of this step go out in walk order with the peaks slotted in where
         // the serial walk meets them.

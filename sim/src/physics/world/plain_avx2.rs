@@ -1,0 +1,363 @@
+//! The plain contact laws (Kuwabara–Kono normal force, tangential spring with the Coulomb cap;
+//! [`needs_full_law`](super::needs_full_law) false) evaluated four contacts at a time in AVX2
+//! registers, for the serial pass's AVX2 clone.
+//!
+//! Each group of four consecutive contacts of the walk loads its values as rows of four
+//! doubles and transposes them into one register per quantity: `delta` and `n` from
+//! [`Active`], k, c, `kt_coeff` and μ, the spring `xi` and the statistics from the
+//! [`Contact`] records (at scattered slab slots), the predicted velocities and radii from
+//! [`Kin`]. The spring rotation, the normal force, the tangential trial force, the Coulomb
+//! cap and the statistics are then computed lane by lane with the same IEEE operations in
+//! the same order as [`LawCtx::rest`] (no fused multiply–add; sqrt and division are correctly
+//! rounded in both), so they give the same bits. The spring and the statistics are transposed
+//! back and stored as rows. The peak tracker, the overlap check and the force and torque sums
+//! stay scalar and run contact by contact in walk order, as in the scalar laws.
+//!
+//! Why `unsafe`: the rows are read and written through raw pointers (`_mm256_loadu_pd` /
+//! `_mm256_storeu_pd`), each into a field run that the layout checks below prove to be four
+//! consecutive `f64` of one record, at an index checked against the slab's length. Measured
+//! gain: BENCHMARKS.md (d) Session 19.
+use super::{add_law, Active, At, Contact, Kin, LawCtx, LawOut, NONE};
+use crate::physics::law;
+use crate::physics::vec::{Quat, V3};
+use std::arch::x86_64::*;
+use std::mem::{offset_of, size_of};
+
+// The rows this module loads and stores: four consecutive f64 in one record each.
+const _: () = {
+    assert!(size_of::<V3>() == 24);
+    assert!(offset_of!(Active, n) == offset_of!(Active, delta) + 8);
+    assert!(offset_of!(Kin, w) == offset_of!(Kin, v) + 24);
+    assert!(offset_of!(Kin, r) == offset_of!(Kin, w) + 24);
+    assert!(offset_of!(Kin, inv_i) == offset_of!(Kin, r) + 8);
+    let k = offset_of!(Contact, params.normal.k);
+    assert!(offset_of!(Contact, params.normal.c) == k + 8);
+    assert!(offset_of!(Contact, params.kt_coeff) == k + 16);
+    assert!(offset_of!(Contact, params.mu) == k + 24);
+    assert!(offset_of!(Contact, begin_s) == offset_of!(Contact, xi) + 24);
+    let st = offset_of!(Contact, stats.max_force_n);
+    assert!(offset_of!(Contact, stats.impulse_n_s) == st + 8);
+    assert!(offset_of!(Contact, stats.max_overlap_m) == st + 16);
+    assert!(offset_of!(Contact, stats.dissipated_j) == st + 24);
+};
+
+/// The serial pass's plain laws of `active` (springs not yet rotated) with their sums in walk
+/// order: each contact's state is updated as by [`law::rotate_spring`] and [`LawCtx::rest`]
+/// with `FULL = false`, and its result added as by [`add_law`]. The same bits as the scalar
+/// laws ([`super::serial_laws`]).
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(super) fn plain_laws(
+    ctx: &LawCtx,
+    slab: &mut [Contact],
+    active: &[Active],
+    (force, torque): (&mut [V3], &mut [V3]),
+    peaks: &mut Vec<u32>,
+    bad: &mut Option<usize>,
+) {
+    let mut each = |k: usize, a: &Active, o: LawOut| {
+        add_law::<false>(
+            k,
+            a,
+            &o,
+            ctx.kin,
+            (&mut *force, &mut *torque),
+            false,
+            peaks,
+            bad,
+        );
+    };
+    let groups = active.chunks_exact(4);
+    let tail = groups.remainder();
+    let mut k = 0;
+    for grp in groups {
+        let grp: &[Active; 4] = grp.try_into().expect("chunks of four");
+        let (fnv, ft) = lanes(ctx, slab, grp);
+        for (l, a) in grp.iter().enumerate() {
+            let ki = ctx.kin.at(a.i as usize);
+            let kj = if a.j == NONE {
+                None
+            } else {
+                Some(ctx.kin.at(a.j as usize))
+            };
+            let c = &mut slab[a.slot as usize];
+            let (peak, bad) = ctx.peak_and_check(c, a, ki, kj, fnv[l]);
+            let f = a.n * fnv[l] + V3::new(ft[0][l], ft[1][l], ft[2][l]);
+            each(
+                k,
+                a,
+                LawOut {
+                    f,
+                    roll: V3::zeros(),
+                    peak,
+                    bad,
+                },
+            );
+            k += 1;
+        }
+    }
+    for a in tail {
+        let c = &mut slab[a.slot as usize];
+        law::rotate_spring(&mut c.xi, a.n);
+        each(k, a, ctx.rest::<false>(c, a));
+        k += 1;
+    }
+}
+
+/// 4 × 4 transpose: lane l of output q is lane q of input l.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn transpose(r: [__m256d; 4]) -> [__m256d; 4] {
+    let t0 = _mm256_unpacklo_pd(r[0], r[1]);
+    let t1 = _mm256_unpackhi_pd(r[0], r[1]);
+    let t2 = _mm256_unpacklo_pd(r[2], r[3]);
+    let t3 = _mm256_unpackhi_pd(r[2], r[3]);
+    [
+        _mm256_permute2f128_pd::<0x20>(t0, t2),
+        _mm256_permute2f128_pd::<0x20>(t1, t3),
+        _mm256_permute2f128_pd::<0x31>(t0, t2),
+        _mm256_permute2f128_pd::<0x31>(t1, t3),
+    ]
+}
+
+/// Four rows of four f64, one at each pointer, transposed.
+///
+/// # Safety
+/// Each pointer must point to four consecutive readable `f64`.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn load_rows(p: [*const f64; 4]) -> [__m256d; 4] {
+    // SAFETY: the caller's contract.
+    transpose(unsafe {
+        [
+            _mm256_loadu_pd(p[0]),
+            _mm256_loadu_pd(p[1]),
+            _mm256_loadu_pd(p[2]),
+            _mm256_loadu_pd(p[3]),
+        ]
+    })
+}
+
+/// `lanes` transposed, one row stored at each pointer.
+///
+/// # Safety
+/// Each pointer must point to four consecutive writable `f64` that nothing else borrows.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn store_rows(p: [*mut f64; 4], lanes: [__m256d; 4]) {
+    let r = transpose(lanes);
+    // SAFETY: the caller's contract.
+    unsafe {
+        for (p, r) in p.into_iter().zip(r) {
+            _mm256_storeu_pd(p, r);
+        }
+    }
+}
+
+/// `larger` of the scalar law, lane by lane: b where b > a, else a.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn larger(a: __m256d, b: __m256d) -> __m256d {
+    _mm256_blendv_pd(a, b, _mm256_cmp_pd::<_CMP_GT_OQ>(b, a))
+}
+
+/// Sums of products in the scalar order, (a0·b0 + a1·b1) + a2·b2.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn dot(a: [__m256d; 3], b: [__m256d; 3]) -> __m256d {
+    _mm256_add_pd(
+        _mm256_add_pd(_mm256_mul_pd(a[0], b[0]), _mm256_mul_pd(a[1], b[1])),
+        _mm256_mul_pd(a[2], b[2]),
+    )
+}
+
+/// a × b in nalgebra's order of operations.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn cross(a: [__m256d; 3], b: [__m256d; 3]) -> [__m256d; 3] {
+    [
+        _mm256_sub_pd(_mm256_mul_pd(a[1], b[2]), _mm256_mul_pd(a[2], b[1])),
+        _mm256_sub_pd(_mm256_mul_pd(a[2], b[0]), _mm256_mul_pd(a[0], b[2])),
+        _mm256_sub_pd(_mm256_mul_pd(a[0], b[1]), _mm256_mul_pd(a[1], b[0])),
+    ]
+}
+
+/// The lane part of the plain laws of one group of four contacts: updates their springs and
+/// statistics in the slab and returns their normal forces and (capped) tangential forces, one
+/// lane per contact.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn lanes<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
+    ctx: &LawCtx<K, Q>,
+    slab: &mut [Contact],
+    grp: &[Active; 4],
+) -> ([f64; 4], [[f64; 4]; 3]) {
+    let zero = _mm256_setzero_pd();
+    let sign = _mm256_set1_pd(-0.0);
+    let neg = |x| _mm256_xor_pd(x, sign);
+    let dt = _mm256_set1_pd(ctx.dt);
+    let len = slab.len();
+    let base = slab.as_mut_ptr();
+    let cp: [*mut Contact; 4] = std::array::from_fn(|l| {
+        let s = grp[l].slot as usize;
+        assert!(s < len, "contact slot out of the slab");
+        // SAFETY: in bounds (checked above).
+        unsafe { base.add(s) }
+    });
+    // Each apple's record through a bounds-checked reference; a wall's lane reads the apple
+    // twice and takes the wall's velocity instead (blend below).
+    let ki: [*const Kin; 4] = std::array::from_fn(|l| ctx.kin.at(grp[l].i as usize) as *const Kin);
+    let kj: [*const Kin; 4] = std::array::from_fn(|l| {
+        let j = if grp[l].j == NONE { grp[l].i } else { grp[l].j };
+        ctx.kin.at(j as usize) as *const Kin
+    });
+    let wall = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm_cmpeq_epi32(
+        _mm_setr_epi32(
+            grp[0].j as i32,
+            grp[1].j as i32,
+            grp[2].j as i32,
+            grp[3].j as i32,
+        ),
+        _mm_set1_epi32(NONE as i32),
+    )));
+    // SAFETY: every row below is four consecutive f64 of one record (the layout checks at the
+    // top of this module), of an `Active` of `grp`, a `Kin` of `ctx.kin` or a slab contact at
+    // an index checked above; the four slots of a group are distinct (one per open contact),
+    // and nothing else borrows the slab until the stores are done.
+    let (geo, params, spring, stats, kin_i, kin_j) = unsafe {
+        (
+            load_rows(std::array::from_fn(|l| &raw const grp[l].delta)),
+            load_rows(std::array::from_fn(|l| &raw const (*cp[l]).params.normal.k)),
+            load_rows(std::array::from_fn(|l| {
+                (&raw const (*cp[l]).xi).cast::<f64>()
+            })),
+            load_rows(std::array::from_fn(|l| {
+                &raw const (*cp[l]).stats.max_force_n
+            })),
+            [
+                load_rows(std::array::from_fn(|l| {
+                    (&raw const (*ki[l]).v).cast::<f64>()
+                })),
+                load_rows(std::array::from_fn(|l| {
+                    (&raw const (*ki[l]).w).cast::<f64>().add(1)
+                })),
+            ],
+            [
+                load_rows(std::array::from_fn(|l| {
+                    (&raw const (*kj[l]).v).cast::<f64>()
+                })),
+                load_rows(std::array::from_fn(|l| {
+                    (&raw const (*kj[l]).w).cast::<f64>().add(1)
+                })),
+            ],
+        )
+    };
+    let [delta, nx, ny, nz] = geo;
+    let n = [nx, ny, nz];
+    let [k, c, kt_coeff, mu] = params;
+    let [x0, x1, x2, begin] = spring;
+    let mut xi = [x0, x1, x2];
+    // law::rotate_spring
+    let old2 = dot(xi, xi);
+    let xn = dot(xi, n);
+    let proj: [__m256d; 3] = std::array::from_fn(|q| _mm256_sub_pd(xi[q], _mm256_mul_pd(n[q], xn)));
+    let p2 = dot(proj, proj);
+    let fac = _mm256_sqrt_pd(_mm256_div_pd(old2, p2));
+    let has_old = _mm256_cmp_pd::<_CMP_GT_OQ>(old2, zero);
+    let has_proj = _mm256_cmp_pd::<_CMP_GT_OQ>(p2, zero);
+    for q in 0..3 {
+        let rotated = _mm256_and_pd(_mm256_mul_pd(proj[q], fac), has_proj);
+        xi[q] = _mm256_blendv_pd(xi[q], rotated, has_old);
+    }
+    // LawCtx::contact_velocity
+    let [[vi0, vi1, vi2, wi0], [wi1, wi2, ri, _]] = kin_i;
+    let [[vj0, vj1, vj2, wj0], [wj1, wj2, rj, _]] = kin_j;
+    let nri = neg(ri);
+    let arm_i = [
+        _mm256_mul_pd(nx, nri),
+        _mm256_mul_pd(ny, nri),
+        _mm256_mul_pd(nz, nri),
+    ];
+    let arm_j = [
+        _mm256_mul_pd(nx, rj),
+        _mm256_mul_pd(ny, rj),
+        _mm256_mul_pd(nz, rj),
+    ];
+    let ci = cross([wi0, wi1, wi2], arm_i);
+    let cj = cross([wj0, wj1, wj2], arm_j);
+    let (vi, vj) = ([vi0, vi1, vi2], [vj0, vj1, vj2]);
+    let wall_v = [ctx.wall_v.x, ctx.wall_v.y, ctx.wall_v.z];
+    let vc: [__m256d; 3] = std::array::from_fn(|q| {
+        let other = _mm256_blendv_pd(_mm256_add_pd(vj[q], cj[q]), _mm256_set1_pd(wall_v[q]), wall);
+        _mm256_sub_pd(_mm256_add_pd(vi[q], ci[q]), other)
+    });
+    let vn = dot(vc, n);
+    let delta_dot = neg(vn);
+    // law::normal_force
+    let sd = _mm256_sqrt_pd(delta);
+    let elastic = _mm256_mul_pd(_mm256_mul_pd(k, delta), sd);
+    let damp = _mm256_mul_pd(_mm256_mul_pd(c, sd), delta_dot);
+    let f0 = _mm256_add_pd(elastic, damp);
+    let pushes = _mm256_cmp_pd::<_CMP_GT_OQ>(f0, zero);
+    let fn_ = _mm256_and_pd(f0, pushes);
+    let damp = _mm256_blendv_pd(neg(elastic), damp, pushes);
+    // law::tangential_trial
+    let kt = _mm256_mul_pd(kt_coeff, sd);
+    let nkt = neg(kt);
+    let mut ft = [zero; 3];
+    for q in 0..3 {
+        let vt = _mm256_sub_pd(vc[q], _mm256_mul_pd(n[q], vn));
+        xi[q] = _mm256_add_pd(xi[q], _mm256_mul_pd(vt, dt));
+        ft[q] = _mm256_mul_pd(xi[q], nkt);
+    }
+    // law::coulomb_cap
+    let cap = _mm256_mul_pd(mu, fn_);
+    let f2 = dot(ft, ft);
+    let over = _mm256_cmp_pd::<_CMP_GT_OQ>(f2, _mm256_mul_pd(cap, cap));
+    if _mm256_movemask_pd(over) != 0 {
+        let scalable = _mm256_and_pd(
+            _mm256_cmp_pd::<_CMP_GT_OQ>(f2, zero),
+            _mm256_cmp_pd::<_CMP_GT_OQ>(kt, zero),
+        );
+        let s = _mm256_div_pd(cap, _mm256_sqrt_pd(f2));
+        let inv = _mm256_div_pd(_mm256_set1_pd(-1.0), kt);
+        for q in 0..3 {
+            let f = _mm256_mul_pd(ft[q], s);
+            let x = _mm256_mul_pd(f, inv);
+            xi[q] = _mm256_blendv_pd(xi[q], _mm256_and_pd(x, scalable), over);
+            ft[q] = _mm256_blendv_pd(ft[q], _mm256_and_pd(f, scalable), over);
+        }
+    }
+    // The statistics of LawCtx::back: max force, impulse, max overlap, dissipated energy.
+    let [max_f, impulse, max_d, dissipated] = stats;
+    let stats = [
+        larger(max_f, fn_),
+        _mm256_add_pd(impulse, _mm256_mul_pd(fn_, dt)),
+        larger(max_d, delta),
+        _mm256_add_pd(
+            dissipated,
+            _mm256_mul_pd(_mm256_mul_pd(damp, delta_dot), dt),
+        ),
+    ];
+    // SAFETY: as for the loads (the same rows of the same four distinct contacts).
+    unsafe {
+        store_rows(
+            std::array::from_fn(|l| (&raw mut (*cp[l]).xi).cast::<f64>()),
+            [xi[0], xi[1], xi[2], begin],
+        );
+        store_rows(
+            std::array::from_fn(|l| &raw mut (*cp[l]).stats.max_force_n),
+            stats,
+        );
+    }
+    let mut out_fn = [0.0; 4];
+    let mut out_ft = [[0.0; 4]; 3];
+    // SAFETY: stores into local arrays of four f64.
+    unsafe {
+        _mm256_storeu_pd(out_fn.as_mut_ptr(), fn_);
+        for q in 0..3 {
+            _mm256_storeu_pd(out_ft[q].as_mut_ptr(), ft[q]);
+        }
+    }
+    (out_fn, out_ft)
+}
