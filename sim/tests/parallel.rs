@@ -192,7 +192,7 @@ fn same_bytes_for_threads_with_the_full_contact_law() {
 /// its baseline x86-64 code: neither may fuse or reorder a floating-point operation. Mutation
 /// checks (2026-12-16): a fused `mul_add` in the clone's second half kick only, or a one-ulp
 /// change of one velocity after it when the clone runs, makes it fail. The clone's contact
-/// laws run four contacts at a time in AVX2 registers (`plain_avx2`); mutation checks
+/// laws run four contacts at a time in AVX2 registers (`world::avx2::laws`); mutation checks
 /// (2026-12-22), each making this test fail: another order of the sums in a dot product, the
 /// wall's velocity not blended in, no Coulomb cap, the statistics not stored, the normal force
 /// not clipped at 0, no spring rotation (in the lanes, or for the last contacts that do not
@@ -224,6 +224,45 @@ fn avx2_clone_gives_the_bytes_of_the_baseline_code() {
         None,
         "AVX2 clone differs"
     );
+}
+
+/// The AVX2 clone's half kick runs four apples at a time with the small-turn series of
+/// `rotated_by`; a group with a turn |ω·dt| ≥ 0.02 rad (which needs `sin_cos`) goes to the
+/// scalar code, and so do the last apples that do not fill a group. With 298 apples (74 groups
+/// and two left over) and four of them spun at 250 rad/s (0.025 rad per step), in a group with
+/// one of them, in a group with two, and among the two left over, the clone gives the
+/// baseline's bits. Mutation checks (2026-12-22), each making it fail: the series used for
+/// every group; a group with a large turn left to the scalar code for three of its apples only;
+/// no kick for the apples left over.
+#[test]
+fn avx2_kick_of_fast_spinning_apples_gives_the_bits_of_the_baseline() {
+    let s = scenario();
+    let mut apples = initial_apples(&s).unwrap();
+    apples.truncate(298);
+    let fast = [1usize, 2, 9, 297];
+    for &i in &fast {
+        apples[i].angular_velocity_rad_per_s = fruitdem_sim::physics::V3::new(250.0, -30.0, 40.0);
+    }
+    let mut base = World::new(&s, &apples);
+    base.set_avx2(false);
+    let mut clone = World::new(&s, &apples);
+    if !clone.set_avx2(true) {
+        eprintln!(
+            "NOTE: this CPU lacks {}: the AVX2 clone is not exercised",
+            fruitdem_sim::physics::world::AVX2_FEATURES
+        );
+        return;
+    }
+    for _ in 0..300 {
+        base.step().unwrap();
+        clone.step().unwrap();
+    }
+    for &i in &fast {
+        let turn = clone.omega[i].norm() * s.time.dt_s;
+        assert!(turn >= 0.02, "apple {i} slowed down to {turn} rad per step");
+    }
+    assert_same_world(&base, &clone, "fast spin");
+    assert_eq!(encode(&base.events), encode(&clone.events));
 }
 
 /// The same world stepped serially all along and with the thread count switched every 1000

@@ -46,14 +46,14 @@
 //! second kick) exist twice, as baseline x86-64 code and as clones compiled for
 //! [`AVX2_FEATURES`] (faster on the 83-apple box; BENCHMARKS.md (d) Session 7); the world uses
 //! the clones when the CPU has the features ([`World::set_avx2`]). Both round every operation
-//! alike, so they give the same bits. The clone of the contact laws evaluates the plain law
-//! four contacts at a time in AVX2 registers (module `plain_avx2`, the same operations in the
-//! same order, so the same bits). The call into a clone (one `unsafe` block, in
-//! `avx2_or_base!`) and the call into the plain laws in lanes are `unsafe` because of the CPU
-//! check; `plain_avx2` itself reads and writes its rows of four through raw pointers, at
-//! offsets checked when it compiles.
+//! alike, so they give the same bits. In the clones, the plain contact laws and the first half
+//! kick run four contacts or four apples at a time in AVX2 registers (module `avx2`, the same
+//! operations in the same order, so the same bits). The calls into the clones (in
+//! `avx2_or_base!`) and into `avx2` are `unsafe` because of the CPU check; `avx2` itself reads
+//! and writes rows of four `f64` through raw pointers, inside records whose layout it checks
+//! when it compiles.
 #[cfg(target_arch = "x86_64")]
-mod plain_avx2;
+mod avx2;
 
 use super::drive::{BoxPose, Drive};
 use super::events::{ContactStats, Hysteresis, PeakSample, PeakTracker};
@@ -158,7 +158,7 @@ const WEIGHT_APPLE: u64 = 1;
 const WEIGHT_CONTACT: u64 = 3;
 
 /// One open contact of the current step, in walk order: where its state is and its geometry.
-/// `repr(C)`: the AVX2 plain laws load `delta` and `n` as one row of four ([`plain_avx2`]).
+/// `repr(C)`: the AVX2 plain laws load `delta` and `n` as one row of four ([`avx2::laws`]).
 #[derive(Debug, Clone, Copy)]
 #[repr(C)]
 struct Active {
@@ -204,7 +204,7 @@ struct LawOut {
 }
 
 /// Per-apple values the contact laws read, packed so that one bounds check covers them.
-/// `repr(C)`: the AVX2 plain laws load it as two rows of four ([`plain_avx2`]).
+/// `repr(C)`: the AVX2 plain laws load it as two rows of four ([`avx2::laws`]).
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(C)]
 struct Kin {
@@ -291,7 +291,7 @@ fn wall_index(w: WallName) -> u64 {
 }
 
 /// State of one open contact. `repr(C)`, in this order: the AVX2 plain laws load the spring
-/// `xi` with `begin_s` after it as one row of four, and write the row back ([`plain_avx2`]).
+/// `xi` with `begin_s` after it as one row of four, and write the row back ([`avx2::laws`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C)]
 pub struct Contact {
@@ -801,7 +801,7 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
     /// The end of [`LawCtx::back`], after the statistics: the peak tracker and the overlap
     /// check of contact `c` at `a` with normal force `fn_`. Returns (a peak is confirmed, the
     /// overlap is beyond the limit or non-finite). Also used by the AVX2 plain laws
-    /// ([`plain_avx2`]), which do the rest of the law four contacts at a time.
+    /// ([`avx2::laws`]), which do the rest of the law four contacts at a time.
     #[inline(always)]
     fn peak_and_check(
         &self,
@@ -1274,6 +1274,22 @@ impl World {
             let (pos, quat) = (&mut self.pos[..n], &mut self.quat[..n]);
             let kin = &mut self.kin[..n];
             let (inert, pos_at_build) = (&self.inert[..n], &self.pos_at_build[..n]);
+            #[cfg(target_arch = "x86_64")]
+            if self.avx2 {
+                let arrays = avx2::kick::KickArrays {
+                    force,
+                    torque,
+                    vel,
+                    omega,
+                    pos,
+                    quat,
+                    kin,
+                    inert,
+                    pos_at_build,
+                };
+                // SAFETY: `avx2` is true only on a CPU with AVX2 (`World::set_avx2`).
+                return unsafe { avx2::kick::kick_drift(kd, arrays) };
+            }
             {
                 let mut moved = false;
                 for i in 0..n {
@@ -1633,7 +1649,7 @@ impl World {
             // SAFETY: `avx2` is true only on a CPU with AVX2 (`World::set_avx2`).
             #[cfg(target_arch = "x86_64")]
             unsafe {
-                plain_avx2::plain_laws(&ctx, slab, active, sums, &mut peaks, &mut bad)
+                avx2::laws::plain_laws(&ctx, slab, active, sums, &mut peaks, &mut bad)
             };
         } else {
             // First the spring rotations of all contacts (a short loop, so that their

@@ -1,23 +1,17 @@
 //! The plain contact laws (Kuwabara–Kono normal force, tangential spring with the Coulomb cap;
-//! [`needs_full_law`](super::needs_full_law) false) evaluated four contacts at a time in AVX2
-//! registers, for the serial pass's AVX2 clone.
+//! [`needs_full_law`](super::super::needs_full_law) false) four contacts at a time.
 //!
 //! Each group of four consecutive contacts of the walk loads its values as rows of four
 //! doubles and transposes them into one register per quantity: `delta` and `n` from
 //! [`Active`], k, c, `kt_coeff` and μ, the spring `xi` and the statistics from the
 //! [`Contact`] records (at scattered slab slots), the predicted velocities and radii from
-//! [`Kin`]. The spring rotation, the normal force, the tangential trial force, the Coulomb
-//! cap and the statistics are then computed lane by lane with the same IEEE operations in
-//! the same order as [`LawCtx::rest`] (no fused multiply–add; sqrt and division are correctly
-//! rounded in both), so they give the same bits. The spring and the statistics are transposed
-//! back and stored as rows. The peak tracker, the overlap check and the force and torque sums
-//! stay scalar and run contact by contact in walk order, as in the scalar laws.
-//!
-//! Why `unsafe`: the rows are read and written through raw pointers (`_mm256_loadu_pd` /
-//! `_mm256_storeu_pd`), each into a field run that the layout checks below prove to be four
-//! consecutive `f64` of one record, at an index checked against the slab's length. Measured
-//! gain: BENCHMARKS.md (d) Session 19.
-use super::{add_law, Active, At, Contact, Kin, LawCtx, LawOut, NONE};
+//! [`Kin`]. The spring rotation, the normal force, the tangential trial force, the Coulomb cap
+//! and the statistics are computed lane by lane as in [`LawCtx::rest`]; the spring and the
+//! statistics are transposed back and stored as rows. The peak tracker, the overlap check and
+//! the force and torque sums stay scalar and run contact by contact in walk order, as in the
+//! scalar laws. The last contacts that do not fill a group run the scalar law.
+use super::super::{add_law, Active, At, Contact, Kin, LawCtx, LawOut, NONE};
+use super::{cross, dot, lanes, larger, load_rows, store_rows};
 use crate::physics::law;
 use crate::physics::vec::{Quat, V3};
 use std::arch::x86_64::*;
@@ -44,10 +38,10 @@ const _: () = {
 /// The serial pass's plain laws of `active` (springs not yet rotated) with their sums in walk
 /// order: each contact's state is updated as by [`law::rotate_spring`] and [`LawCtx::rest`]
 /// with `FULL = false`, and its result added as by [`add_law`]. The same bits as the scalar
-/// laws ([`super::serial_laws`]).
+/// laws ([`super::super::serial_laws`]).
 #[target_feature(enable = "avx2")]
 #[inline]
-pub(super) fn plain_laws(
+pub(in crate::physics::world) fn plain_laws(
     ctx: &LawCtx,
     slab: &mut [Contact],
     active: &[Active],
@@ -72,7 +66,7 @@ pub(super) fn plain_laws(
     let mut k = 0;
     for grp in groups {
         let grp: &[Active; 4] = grp.try_into().expect("chunks of four");
-        let (fnv, ft) = lanes(ctx, slab, grp);
+        let (fnv, ft) = group(ctx, slab, grp);
         for (l, a) in grp.iter().enumerate() {
             let ki = ctx.kin.at(a.i as usize);
             let kj = if a.j == NONE {
@@ -104,90 +98,12 @@ pub(super) fn plain_laws(
     }
 }
 
-/// 4 × 4 transpose: lane l of output q is lane q of input l.
-#[target_feature(enable = "avx2")]
-#[inline]
-fn transpose(r: [__m256d; 4]) -> [__m256d; 4] {
-    let t0 = _mm256_unpacklo_pd(r[0], r[1]);
-    let t1 = _mm256_unpackhi_pd(r[0], r[1]);
-    let t2 = _mm256_unpacklo_pd(r[2], r[3]);
-    let t3 = _mm256_unpackhi_pd(r[2], r[3]);
-    [
-        _mm256_permute2f128_pd::<0x20>(t0, t2),
-        _mm256_permute2f128_pd::<0x20>(t1, t3),
-        _mm256_permute2f128_pd::<0x31>(t0, t2),
-        _mm256_permute2f128_pd::<0x31>(t1, t3),
-    ]
-}
-
-/// Four rows of four f64, one at each pointer, transposed.
-///
-/// # Safety
-/// Each pointer must point to four consecutive readable `f64`.
-#[target_feature(enable = "avx2")]
-#[inline]
-unsafe fn load_rows(p: [*const f64; 4]) -> [__m256d; 4] {
-    // SAFETY: the caller's contract.
-    transpose(unsafe {
-        [
-            _mm256_loadu_pd(p[0]),
-            _mm256_loadu_pd(p[1]),
-            _mm256_loadu_pd(p[2]),
-            _mm256_loadu_pd(p[3]),
-        ]
-    })
-}
-
-/// `lanes` transposed, one row stored at each pointer.
-///
-/// # Safety
-/// Each pointer must point to four consecutive writable `f64` that nothing else borrows.
-#[target_feature(enable = "avx2")]
-#[inline]
-unsafe fn store_rows(p: [*mut f64; 4], lanes: [__m256d; 4]) {
-    let r = transpose(lanes);
-    // SAFETY: the caller's contract.
-    unsafe {
-        for (p, r) in p.into_iter().zip(r) {
-            _mm256_storeu_pd(p, r);
-        }
-    }
-}
-
-/// `larger` of the scalar law, lane by lane: b where b > a, else a.
-#[target_feature(enable = "avx2")]
-#[inline]
-fn larger(a: __m256d, b: __m256d) -> __m256d {
-    _mm256_blendv_pd(a, b, _mm256_cmp_pd::<_CMP_GT_OQ>(b, a))
-}
-
-/// Sums of products in the scalar order, (a0·b0 + a1·b1) + a2·b2.
-#[target_feature(enable = "avx2")]
-#[inline]
-fn dot(a: [__m256d; 3], b: [__m256d; 3]) -> __m256d {
-    _mm256_add_pd(
-        _mm256_add_pd(_mm256_mul_pd(a[0], b[0]), _mm256_mul_pd(a[1], b[1])),
-        _mm256_mul_pd(a[2], b[2]),
-    )
-}
-
-/// a × b in nalgebra's order of operations.
-#[target_feature(enable = "avx2")]
-#[inline]
-fn cross(a: [__m256d; 3], b: [__m256d; 3]) -> [__m256d; 3] {
-    [
-        _mm256_sub_pd(_mm256_mul_pd(a[1], b[2]), _mm256_mul_pd(a[2], b[1])),
-        _mm256_sub_pd(_mm256_mul_pd(a[2], b[0]), _mm256_mul_pd(a[0], b[2])),
-        _mm256_sub_pd(_mm256_mul_pd(a[0], b[1]), _mm256_mul_pd(a[1], b[0])),
-    ]
-}
-
 /// The lane part of the plain laws of one group of four contacts: updates their springs and
 /// statistics in the slab and returns their normal forces and (capped) tangential forces, one
 /// lane per contact.
 #[target_feature(enable = "avx2")]
 #[inline]
-fn lanes<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
+fn group<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
     ctx: &LawCtx<K, Q>,
     slab: &mut [Contact],
     grp: &[Active; 4],
@@ -350,14 +266,5 @@ fn lanes<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
             stats,
         );
     }
-    let mut out_fn = [0.0; 4];
-    let mut out_ft = [[0.0; 4]; 3];
-    // SAFETY: stores into local arrays of four f64.
-    unsafe {
-        _mm256_storeu_pd(out_fn.as_mut_ptr(), fn_);
-        for q in 0..3 {
-            _mm256_storeu_pd(out_ft[q].as_mut_ptr(), ft[q]);
-        }
-    }
-    (out_fn, out_ft)
+    (lanes(fn_), [lanes(ft[0]), lanes(ft[1]), lanes(ft[2])])
 }
