@@ -196,7 +196,8 @@ fn same_bytes_for_threads_with_the_full_contact_law() {
 /// (2026-12-22), each making this test fail: another order of the sums in a dot product, the
 /// wall's velocity not blended in, no Coulomb cap, the statistics not stored, the normal force
 /// not clipped at 0, no spring rotation (in the lanes, or for the last contacts that do not
-/// fill a group of four), and c·(√δ·δ̇) instead of (c·√δ)·δ̇.
+/// fill a group of four), and c·(√δ·δ̇) instead of (c·√δ)·δ̇. The same for the parallel
+/// path's chunks, with and without AVX2.
 #[test]
 fn avx2_clone_gives_the_bytes_of_the_baseline_code() {
     let s = scenario();
@@ -224,6 +225,22 @@ fn avx2_clone_gives_the_bytes_of_the_baseline_code() {
         None,
         "AVX2 clone differs"
     );
+    // The parallel path's chunks run the plain laws in lanes too, unless AVX2 is off: both
+    // must give the serial baseline's bytes.
+    for avx2 in [false, true] {
+        let par = run_bytes(
+            &s,
+            RunOptions {
+                avx2,
+                ..parallel_options(2)
+            },
+        );
+        assert_eq!(
+            first_difference(&baseline, &par),
+            None,
+            "two threads, avx2 {avx2}, differ from the serial baseline"
+        );
+    }
 }
 
 /// The AVX2 clone's half kick runs four apples at a time with the small-turn series of

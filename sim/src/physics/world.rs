@@ -48,7 +48,8 @@
 //! the clones when the CPU has the features ([`World::set_avx2`]). Both round every operation
 //! alike, so they give the same bits. In the clones, the plain contact laws and the first half
 //! kick run four contacts or four apples at a time in AVX2 registers (module `avx2`, the same
-//! operations in the same order, so the same bits). The calls into the clones (in
+//! operations in the same order, so the same bits); so do the parallel step's chunks' plain
+//! contact laws when the world uses the clones. The calls into the clones (in
 //! `avx2_or_base!`) and into `avx2` are `unsafe` because of the CPU check; `avx2` itself reads
 //! and writes rows of four `f64` through raw pointers, inside records whose layout it checks
 //! when it compiles.
@@ -290,8 +291,9 @@ fn wall_index(w: WallName) -> u64 {
     }
 }
 
-/// State of one open contact. `repr(C)`, in this order: the AVX2 plain laws load the spring
-/// `xi` with `begin_s` after it as one row of four, and write the row back ([`avx2::laws`]).
+/// State of one open contact. `repr(C)`, in this order: the AVX2 plain laws (module
+/// `world::avx2::laws`) load the spring `xi` with `begin_s` after it as one row of four, and
+/// write the row back.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C)]
 pub struct Contact {
@@ -462,8 +464,9 @@ pub struct World {
     pub parallel_min_apples: usize,
     /// Thread count asked for by [`World::set_threads`] (`None`: that of the current pool).
     pool_threads: Option<usize>,
-    /// Whether the serial step runs its AVX2 clone (see [`World::set_avx2`]); only ever true on
-    /// a CPU that has [`AVX2_FEATURES`].
+    /// Whether the serial step runs its AVX2 clone, and the parallel step's chunks their plain
+    /// contact laws in AVX2 registers (see [`World::set_avx2`]); only ever true on a CPU that
+    /// has [`AVX2_FEATURES`].
     avx2: bool,
     /// Thread pool of the parallel pass, the world's own.
     pool: PoolCell,
@@ -1115,8 +1118,12 @@ impl World {
     /// baseline x86-64 of the build (`false`). Results are the same bits either way. The clones
     /// are faster: 0.91–0.94 of the baseline's CPU time on the 83-apple box in interleaved
     /// runs, −17 % instructions (BENCHMARKS.md (d) Session 7). Returns whether the clones are
-    /// now used: never on a CPU without the features or off x86-64. The parallel step always
-    /// uses the baseline code (clones of it were tried: no gain in the bulk bin, Session 7).
+    /// now used: never on a CPU without the features or off x86-64. In the clones, the plain
+    /// contact laws and the first half kick run four contacts or apples at a time in AVX2
+    /// registers (module `avx2`; signal3's whole 10-minute run −26 % of wall time, BENCHMARKS.md
+    /// (d) Session 19). The parallel step is baseline code (clones of it were tried: no gain in
+    /// the bulk bin, Session 7), except that with this setting on its chunks' plain contact laws
+    /// also run in AVX2 registers.
     pub fn set_avx2(&mut self, on: bool) -> bool {
         self.avx2 = on && cpu_has_avx2();
         self.avx2
@@ -2467,6 +2474,8 @@ struct Shared<'a> {
     need_rebuild: bool,
     /// See [`World::inbound`].
     inbound: &'a [bool],
+    /// See [`World::avx2`]: the chunks' plain laws run four contacts at a time.
+    avx2: bool,
 }
 
 type Lock<'a, T> = std::sync::RwLock<&'a mut [T]>;
@@ -2810,6 +2819,7 @@ impl World {
             bounds,
             inbound,
             events,
+            avx2,
             ..
         } = self;
         let bounds: &[usize] = bounds;
@@ -2833,6 +2843,7 @@ impl World {
             has_roll: has_rolling(cfg),
             need_rebuild: *need_rebuild,
             inbound,
+            avx2: *avx2,
         };
         let pos_l: Vec<Lock<V3>> = locks(split_parts(&mut pos[..n], bounds));
         let quat_l: Vec<Lock<Quat>> = locks(split_parts(&mut quat[..n], bounds));
@@ -3175,6 +3186,82 @@ fn detect_chunk(
     ch.changes = changes;
 }
 
+/// The sums of contact `k` of a chunk's walk (`a`, its law's result `o`) for [`laws_chunk`]:
+/// its force and torque added to the chunk's apples' (`lo..hi`), or kept in `out` for an
+/// apple with contacts in another chunk (`Shared::inbound`) and in `cross` for an apple of a
+/// later chunk; its peak and bad overlap noted.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn add_chunk_law<const FULL: bool>(
+    sh: &Shared,
+    (lo, hi): (usize, usize),
+    kin: &Parts<Kin>,
+    k: usize,
+    a: &Active,
+    o: &LawOut,
+    (out, cross): (&mut Vec<Out>, &mut Vec<Cross>),
+    (force, torque): (&mut [V3], &mut [V3]),
+    (peaks, bad): (&mut Vec<u32>, &mut Option<usize>),
+) {
+    let arm_i = a.n * (-kin.at(a.i as usize).r);
+    let (ti, tj) = if a.j == NONE {
+        if FULL && sh.has_roll {
+            (arm_i.cross(&o.f) + o.roll, V3::zeros())
+        } else {
+            (arm_i.cross(&o.f), V3::zeros())
+        }
+    } else {
+        let arm_j = a.n * kin.at(a.j as usize).r;
+        if FULL && sh.has_roll {
+            (arm_i.cross(&o.f) + o.roll, arm_j.cross(&(-o.f)) - o.roll)
+        } else {
+            (arm_i.cross(&o.f), arm_j.cross(&o.f))
+        }
+    };
+    // The sums of the serial pass, term by term: force[i] += f, torque[i] += ti;
+    // force[j] −= f, torque[j] += tj with rolling resistance, −= tj without
+    // (x − y is x + (−y) bit for bit, so a deferred term stores −f and ∓tj).
+    let i = a.i as usize;
+    if sh.inbound[i] {
+        out.push(Out {
+            x: (i - lo) as u32,
+            f: o.f,
+            t: ti,
+        });
+    } else {
+        force[i - lo] += o.f;
+        torque[i - lo] += ti;
+    }
+    if a.j != NONE {
+        let j = a.j as usize;
+        if j >= hi {
+            cross.push(Cross { f: o.f, tj, j: a.j });
+        } else if sh.inbound[j] {
+            out.push(Out {
+                x: (j - lo) as u32,
+                f: -o.f,
+                t: if FULL && sh.has_roll { tj } else { -tj },
+            });
+        } else {
+            force[j - lo] -= o.f;
+            if FULL && sh.has_roll {
+                torque[j - lo] += tj;
+            } else {
+                torque[j - lo] -= tj;
+            }
+        }
+    }
+    if o.bad {
+        std::hint::cold_path();
+        if bad.is_none() {
+            *bad = Some(k);
+        }
+    }
+    if o.peak {
+        peaks.push(k as u32);
+    }
+}
+
 /// Contact laws of the chunk's open contacts (spring rotations first, as in the serial pass),
 /// in walk order. Each term is added at once to the chunk's own `force` and `torque` (indexed
 /// from the chunk's first apple) unless its apple is [`World::inbound`]: such terms go to the
@@ -3209,69 +3296,44 @@ fn laws_chunk<const FULL: bool>(
     let slab = &mut ch.slab;
     ch.out.clear();
     cross.clear();
-    for a in ch.active[..ch.n_active].iter() {
-        law::rotate_spring(&mut slab[a.slot as usize].xi, a.n);
-    }
     ch.peaks.clear();
     ch.bad = None;
-    for (k, a) in ch.active[..ch.n_active].iter().enumerate() {
-        let o = ctx.rest::<FULL>(&mut slab[a.slot as usize], a);
-        let arm_i = a.n * (-kin.at(a.i as usize).r);
-        let (ti, tj) = if a.j == NONE {
-            if FULL && sh.has_roll {
-                (arm_i.cross(&o.f) + o.roll, V3::zeros())
-            } else {
-                (arm_i.cross(&o.f), V3::zeros())
-            }
-        } else {
-            let arm_j = a.n * kin.at(a.j as usize).r;
-            if FULL && sh.has_roll {
-                (arm_i.cross(&o.f) + o.roll, arm_j.cross(&(-o.f)) - o.roll)
-            } else {
-                (arm_i.cross(&o.f), arm_j.cross(&o.f))
-            }
+    let active = &ch.active[..ch.n_active];
+    let (out, peaks, bad) = (&mut ch.out, &mut ch.peaks, &mut ch.bad);
+    if cfg!(target_arch = "x86_64") && !FULL && sh.avx2 {
+        // The plain laws four contacts at a time in AVX2 registers (the same bits).
+        // SAFETY: `avx2` is true only on a CPU with AVX2 (`World::set_avx2`).
+        #[cfg(target_arch = "x86_64")]
+        unsafe {
+            avx2::laws::chunk_plain_laws(
+                sh,
+                &ctx,
+                (lo, hi),
+                slab,
+                active,
+                (out, cross),
+                (force, torque),
+                (peaks, bad),
+            )
         };
-        // The sums of the serial pass, term by term: force[i] += f, torque[i] += ti;
-        // force[j] −= f, torque[j] += tj with rolling resistance, −= tj without
-        // (x − y is x + (−y) bit for bit, so a deferred term stores −f and ∓tj).
-        let i = a.i as usize;
-        if sh.inbound[i] {
-            ch.out.push(Out {
-                x: (i - lo) as u32,
-                f: o.f,
-                t: ti,
-            });
-        } else {
-            force[i - lo] += o.f;
-            torque[i - lo] += ti;
+    } else {
+        for a in active {
+            law::rotate_spring(&mut slab[a.slot as usize].xi, a.n);
         }
-        if a.j != NONE {
-            let j = a.j as usize;
-            if j >= hi {
-                cross.push(Cross { f: o.f, tj, j: a.j });
-            } else if sh.inbound[j] {
-                ch.out.push(Out {
-                    x: (j - lo) as u32,
-                    f: -o.f,
-                    t: if FULL && sh.has_roll { tj } else { -tj },
-                });
-            } else {
-                force[j - lo] -= o.f;
-                if FULL && sh.has_roll {
-                    torque[j - lo] += tj;
-                } else {
-                    torque[j - lo] -= tj;
-                }
-            }
-        }
-        if o.bad {
-            std::hint::cold_path();
-            if ch.bad.is_none() {
-                ch.bad = Some(k);
-            }
-        }
-        if o.peak {
-            ch.peaks.push(k as u32);
+        for (k, a) in active.iter().enumerate() {
+            let o = ctx.rest::<FULL>(&mut slab[a.slot as usize], a);
+            let sums = (&mut *force, &mut *torque);
+            add_chunk_law::<FULL>(
+                sh,
+                (lo, hi),
+                kin,
+                k,
+                a,
+                &o,
+                (out, cross),
+                sums,
+                (peaks, bad),
+            );
         }
     }
     if !ch.peaks.is_empty() {

@@ -10,8 +10,12 @@
 //! statistics are transposed back and stored as rows. The peak tracker, the overlap check and
 //! the force and torque sums stay scalar and run contact by contact in walk order, as in the
 //! scalar laws. The last contacts that do not fill a group run the scalar law.
-use super::super::{add_law, Active, At, Contact, Kin, LawCtx, LawOut, NONE};
+use super::super::{
+    add_chunk_law, add_law, Active, At, Contact, Cross, Kin, LawCtx, LawOut, Out, Parts, Shared,
+    NONE,
+};
 use super::{cross, dot, lanes, larger, load_rows, store_rows};
+
 use crate::physics::law;
 use crate::physics::vec::{Quat, V3};
 use std::arch::x86_64::*;
@@ -36,9 +40,7 @@ const _: () = {
 };
 
 /// The serial pass's plain laws of `active` (springs not yet rotated) with their sums in walk
-/// order: each contact's state is updated as by [`law::rotate_spring`] and [`LawCtx::rest`]
-/// with `FULL = false`, and its result added as by [`add_law`]. The same bits as the scalar
-/// laws ([`super::super::serial_laws`]).
+/// order ([`add_law`]); see [`each_plain`]. The same bits as [`super::super::serial_laws`].
 #[target_feature(enable = "avx2")]
 #[inline]
 pub(in crate::physics::world) fn plain_laws(
@@ -49,18 +51,114 @@ pub(in crate::physics::world) fn plain_laws(
     peaks: &mut Vec<u32>,
     bad: &mut Option<usize>,
 ) {
-    let mut each = |k: usize, a: &Active, o: LawOut| {
-        add_law::<false>(
+    let mut sums = SerialSums {
+        kin: ctx.kin,
+        force,
+        torque,
+        peaks,
+        bad,
+    };
+    each_plain(ctx, slab, active, &mut sums);
+}
+
+/// A chunk's plain laws of `active` (springs not yet rotated) with their sums in walk order
+/// ([`add_chunk_law`]); see [`each_plain`]. The same bits as the scalar loop of
+/// [`laws_chunk`](super::super::laws_chunk).
+#[target_feature(enable = "avx2")]
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub(in crate::physics::world) fn chunk_plain_laws(
+    sh: &Shared,
+    ctx: &LawCtx<Parts<Kin>, Parts<Quat>>,
+    chunk: (usize, usize),
+    slab: &mut [Contact],
+    active: &[Active],
+    (out, cross): (&mut Vec<Out>, &mut Vec<Cross>),
+    (force, torque): (&mut [V3], &mut [V3]),
+    (peaks, bad): (&mut Vec<u32>, &mut Option<usize>),
+) {
+    let mut sums = ChunkSums {
+        sh,
+        chunk,
+        kin: ctx.kin,
+        out,
+        cross,
+        force,
+        torque,
+        peaks,
+        bad,
+    };
+    each_plain(ctx, slab, active, &mut sums);
+}
+
+/// Where [`each_plain`] puts each contact's result, in walk order: the serial pass's sums
+/// ([`add_law`]) or a chunk's ([`add_chunk_law`]). A trait method marked `inline(always)`
+/// rather than a closure, so that it is inlined at both of its calls (a closure this large was
+/// not, and its call cost the chunks' laws 13 % of the bulk bin's samples).
+trait Sums {
+    /// Add contact `k` of the walk (`a`, its law's result `o`).
+    fn add(&mut self, k: usize, a: &Active, o: LawOut);
+}
+
+/// The serial pass's sums (see [`add_law`]).
+struct SerialSums<'a, 'b> {
+    kin: &'a [Kin],
+    force: &'b mut [V3],
+    torque: &'b mut [V3],
+    peaks: &'b mut Vec<u32>,
+    bad: &'b mut Option<usize>,
+}
+
+impl Sums for SerialSums<'_, '_> {
+    #[inline(always)]
+    fn add(&mut self, k: usize, a: &Active, o: LawOut) {
+        let sums = (&mut *self.force, &mut *self.torque);
+        add_law::<false>(k, a, &o, self.kin, sums, false, self.peaks, self.bad);
+    }
+}
+
+/// A chunk's sums (see [`add_chunk_law`]).
+struct ChunkSums<'a, 'b> {
+    sh: &'a Shared<'a>,
+    chunk: (usize, usize),
+    kin: &'a Parts<'a, Kin>,
+    out: &'b mut Vec<Out>,
+    cross: &'b mut Vec<Cross>,
+    force: &'b mut [V3],
+    torque: &'b mut [V3],
+    peaks: &'b mut Vec<u32>,
+    bad: &'b mut Option<usize>,
+}
+
+impl Sums for ChunkSums<'_, '_> {
+    #[inline(always)]
+    fn add(&mut self, k: usize, a: &Active, o: LawOut) {
+        add_chunk_law::<false>(
+            self.sh,
+            self.chunk,
+            self.kin,
             k,
             a,
             &o,
-            ctx.kin,
-            (&mut *force, &mut *torque),
-            false,
-            peaks,
-            bad,
+            (&mut *self.out, &mut *self.cross),
+            (&mut *self.force, &mut *self.torque),
+            (&mut *self.peaks, &mut *self.bad),
         );
-    };
+    }
+}
+
+/// The plain laws of `active` (springs not yet rotated) in walk order: each contact's state is
+/// updated as by [`law::rotate_spring`] and [`LawCtx::rest`] with `FULL = false`, and its
+/// result added to `sums`, in walk order. The last contacts that do not fill a group of four
+/// run the scalar law.
+#[target_feature(enable = "avx2")]
+#[inline]
+fn each_plain<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
+    ctx: &LawCtx<K, Q>,
+    slab: &mut [Contact],
+    active: &[Active],
+    sums: &mut impl Sums,
+) {
     let groups = active.chunks_exact(4);
     let tail = groups.remainder();
     let mut k = 0;
@@ -77,23 +175,15 @@ pub(in crate::physics::world) fn plain_laws(
             let c = &mut slab[a.slot as usize];
             let (peak, bad) = ctx.peak_and_check(c, a, ki, kj, fnv[l]);
             let f = a.n * fnv[l] + V3::new(ft[0][l], ft[1][l], ft[2][l]);
-            each(
-                k,
-                a,
-                LawOut {
-                    f,
-                    roll: V3::zeros(),
-                    peak,
-                    bad,
-                },
-            );
+            let roll = V3::zeros();
+            sums.add(k, a, LawOut { f, roll, peak, bad });
             k += 1;
         }
     }
     for a in tail {
         let c = &mut slab[a.slot as usize];
         law::rotate_spring(&mut c.xi, a.n);
-        each(k, a, ctx.rest::<false>(c, a));
+        sums.add(k, a, ctx.rest::<false>(c, a));
         k += 1;
     }
 }
