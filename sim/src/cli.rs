@@ -203,9 +203,10 @@ struct RunArgs {
     /// slower below, see BENCHMARKS.md (d)). 0 = always. The results are the same either way.
     #[arg(long, value_name = "N")]
     parallel_min_apples: Option<u64>,
-    /// Run the serial step with the baseline x86-64 code even where the CPU has AVX2 (by default
-    /// its AVX2 clones are used there: 6–9 % less CPU time on signal3). The results are the
-    /// same bits either way.
+    /// Run the step with the baseline x86-64 code even where the CPU has AVX2 (by default the
+    /// serial step's AVX2 clones are used there, with the contact laws and the first half kick
+    /// four at a time in AVX2 registers, and the parallel step's contact laws too: about 26 %
+    /// less wall time on a whole signal3 run). The results are the same bits either way.
     #[arg(long)]
     no_avx2: bool,
     /// Where standard error is not a terminal (a file, a pipe, a batch job's output), print a

@@ -62,7 +62,8 @@ pub struct RunOptions {
     /// Apple count from which that pass runs in parallel (see
     /// [`crate::physics::World::parallel_min_apples`]).
     pub parallel_min_apples: usize,
-    /// Use the AVX2 clone of the serial step where the CPU has it (default `true`; see
+    /// Use the AVX2 clone of the serial step, and the parallel step's contact laws in AVX2
+    /// registers, where the CPU has AVX2 (default `true`; see
     /// [`crate::physics::World::set_avx2`]; the same bits either way). The CLI flag
     /// `--no-avx2` sets it to `false`.
     pub avx2: bool,
