@@ -243,6 +243,77 @@ fn avx2_clone_gives_the_bytes_of_the_baseline_code() {
     }
 }
 
+/// The AVX2 clone's contact laws check the overlaps four at a time (the apple's part of δ
+/// against the allowed fraction of the smaller radius). With the allowed overlap made small, so
+/// that the falling apples exceed it, the clone fails at the same step with the same message as
+/// the baseline code, for three limits (two different first offenders) and for a NaN overlap
+/// (a position made NaN); on a foam floor, where the apples' part of a floor overlap is smaller
+/// than the overlap, neither fails. Mutation checks (2026-12-22), each making it fail: the
+/// larger radius instead of the smaller, the apple's part left out, an ordered comparison
+/// (false for a NaN overlap) in place of the unordered one, the lanes' results read in the
+/// wrong order.
+#[test]
+fn avx2_overlap_check_fails_where_the_baseline_does() {
+    for (limit, nan, foam) in [
+        (0.05, false, false),
+        (0.06, false, false),
+        (0.065, false, false),
+        (0.5, true, false),
+        (0.08, false, true),
+    ] {
+        let mut s = scenario();
+        s.contact.max_overlap_fraction = limit;
+        if foam {
+            // A soft floor (E = 1 MPa): the apple takes only part of each floor overlap
+            // (`apple_overlap_share` < 1), and the check applies to that part.
+            s.container
+                .wall_materials
+                .insert(WallName::Floor, "liner".into());
+            s.contact.materials.insert(
+                "liner".into(),
+                MaterialConfig {
+                    youngs_modulus_pa: 1.0e6,
+                    poisson_ratio: 0.33,
+                    friction: 0.5,
+                    restitution: Some(RestitutionSpec {
+                        coefficient: 0.5,
+                        reference_speed_m_per_s: 1.0,
+                    }),
+                    damping_time_s: 0.0,
+                },
+            );
+        }
+        let apples = initial_apples(&s).unwrap();
+        let mut base = World::new(&s, &apples);
+        base.set_avx2(false);
+        let mut clone = World::new(&s, &apples);
+        if !clone.set_avx2(true) {
+            eprintln!(
+                "NOTE: this CPU lacks {}: the AVX2 clone is not exercised",
+                fruitdem_sim::physics::world::AVX2_FEATURES
+            );
+            return;
+        }
+        if nan {
+            // A non-finite position: its contacts' overlaps are NaN, which the check reports
+            // (before the second half kick finds the apple).
+            for w in [&mut base, &mut clone] {
+                for _ in 0..1500 {
+                    w.step().unwrap();
+                }
+                w.pos[77].z = f64::NAN;
+            }
+        }
+        let fb = (0..6000).find_map(|_| base.step().err()).map(|e| e.what);
+        let fc = (0..6000).find_map(|_| clone.step().err()).map(|e| e.what);
+        // On the foam floor the apples' own part of the floor overlaps stays within 0.08 of
+        // their radius (and the pairs' overlaps too): no failure, unless the share is lost.
+        assert_eq!(fb.is_some(), !foam, "limit {limit}: {fb:?}");
+        assert_eq!(fb, fc, "limit {limit}");
+        assert_eq!(base.steps, clone.steps, "limit {limit}");
+    }
+}
+
 /// The AVX2 clone's half kick runs four apples at a time with the small-turn series of
 /// `rotated_by`; a group with a turn |ω·dt| ≥ 0.02 rad (which needs `sin_cos`) goes to the
 /// scalar code, and so do the last apples that do not fill a group. With 298 apples (74 groups

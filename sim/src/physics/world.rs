@@ -814,34 +814,38 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
         kj: Option<&Kin>,
         fn_: f64,
     ) -> (bool, bool) {
-        let i = a.i as usize;
-        let ri = ki.r;
-        let n = a.n;
-        let delta = a.delta;
+        let peak = self.peak(c, a, fn_);
+        let r_min = match kj {
+            None => ki.r,
+            Some(kj) => smaller(ki.r, kj.r),
+        };
+        // Written as "not within the limit", this is also true for a NaN or infinite overlap
+        // (the share is positive and finite), with one comparison.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        let bad =
+            !(a.delta * c.params.apple_overlap_share <= self.cfg.max_overlap_fraction * r_min);
+        (peak, bad)
+    }
+
+    /// The peak tracker of [`LawCtx::peak_and_check`]: whether a peak of contact `c` at `a` is
+    /// confirmed at this step, with normal force `fn_`.
+    #[inline(always)]
+    fn peak(&self, c: &mut Contact, a: &Active, fn_: f64) -> bool {
         let now = self.time_s;
         let settling = self.settling;
-        let peak = c.peaks.update(self.hyst, fn_, || PeakSample {
+        c.peaks.update(self.hyst, fn_, || PeakSample {
             force_n: fn_,
             time_s: now,
-            overlap_m: delta,
-            normal: n,
-            q_apple: *self.quat.at(i),
+            overlap_m: a.delta,
+            normal: a.n,
+            q_apple: *self.quat.at(a.i as usize),
             q_other: if a.j == NONE {
                 Quat::identity()
             } else {
                 *self.quat.at(a.j as usize)
             },
             settling,
-        });
-        let r_min = match kj {
-            None => ri,
-            Some(kj) => smaller(ri, kj.r),
-        };
-        // Written as "not within the limit", this is also true for a NaN or infinite overlap
-        // (the share is positive and finite), with one comparison.
-        #[allow(clippy::neg_cmp_op_on_partial_ord)]
-        let bad = !(delta * c.params.apple_overlap_share <= self.cfg.max_overlap_fraction * r_min);
-        (peak, bad)
+        })
     }
 }
 

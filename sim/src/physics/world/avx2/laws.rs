@@ -164,17 +164,12 @@ fn each_plain<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
     let mut k = 0;
     for grp in groups {
         let grp: &[Active; 4] = grp.try_into().expect("chunks of four");
-        let (fnv, ft) = group(ctx, slab, grp);
+        let (fnv, fv, bad_lanes) = group(ctx, slab, grp);
         for (l, a) in grp.iter().enumerate() {
-            let ki = ctx.kin.at(a.i as usize);
-            let kj = if a.j == NONE {
-                None
-            } else {
-                Some(ctx.kin.at(a.j as usize))
-            };
             let c = &mut slab[a.slot as usize];
-            let (peak, bad) = ctx.peak_and_check(c, a, ki, kj, fnv[l]);
-            let f = a.n * fnv[l] + V3::new(ft[0][l], ft[1][l], ft[2][l]);
+            let peak = ctx.peak(c, a, fnv[l]);
+            let bad = bad_lanes & (1 << l) != 0;
+            let f = V3::new(fv[0][l], fv[1][l], fv[2][l]);
             let roll = V3::zeros();
             sums.add(k, a, LawOut { f, roll, peak, bad });
             k += 1;
@@ -189,15 +184,16 @@ fn each_plain<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
 }
 
 /// The lane part of the plain laws of one group of four contacts: updates their springs and
-/// statistics in the slab and returns their normal forces and (capped) tangential forces, one
-/// lane per contact.
+/// statistics in the slab and returns their normal forces and their forces on the apple
+/// (normal and capped tangential), one lane per contact, and the overlap check of each (bit l
+/// set: lane l's overlap is beyond the limit or not finite).
 #[target_feature(enable = "avx2")]
 #[inline]
 fn group<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
     ctx: &LawCtx<K, Q>,
     slab: &mut [Contact],
     grp: &[Active; 4],
-) -> ([f64; 4], [[f64; 4]; 3]) {
+) -> ([f64; 4], [[f64; 4]; 3], i32) {
     let zero = _mm256_setzero_pd();
     let sign = _mm256_set1_pd(-0.0);
     let neg = |x| _mm256_xor_pd(x, sign);
@@ -356,5 +352,25 @@ fn group<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
             stats,
         );
     }
-    (lanes(fn_), [lanes(ft[0]), lanes(ft[1]), lanes(ft[2])])
+    // The contact's force on the apple, n·F_n + F_t (as `LawCtx::back` returns it).
+    let f: [__m256d; 3] = std::array::from_fn(|q| _mm256_add_pd(_mm256_mul_pd(n[q], fn_), ft[q]));
+    // The overlap check of `LawCtx::peak_and_check`: !(δ·share ≤ fraction·min(r_i, r_j)), also
+    // true for a NaN overlap (a wall's lane has r_j = r_i).
+    // SAFETY: reads of a field of the four contacts (checked indices, as above).
+    let share = unsafe {
+        _mm256_setr_pd(
+            (*cp[0]).params.apple_overlap_share,
+            (*cp[1]).params.apple_overlap_share,
+            (*cp[2]).params.apple_overlap_share,
+            (*cp[3]).params.apple_overlap_share,
+        )
+    };
+    let r_min = _mm256_blendv_pd(ri, rj, _mm256_cmp_pd::<_CMP_LT_OQ>(rj, ri));
+    let limit = _mm256_mul_pd(_mm256_set1_pd(ctx.cfg.max_overlap_fraction), r_min);
+    let bad = _mm256_cmp_pd::<_CMP_NLE_UQ>(_mm256_mul_pd(delta, share), limit);
+    (
+        lanes(fn_),
+        [lanes(f[0]), lanes(f[1]), lanes(f[2])],
+        _mm256_movemask_pd(bad),
+    )
 }
