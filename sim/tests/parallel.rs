@@ -5,7 +5,7 @@
 //! run, with contacts open, changes nothing either. Mutation checks (2026-12-14): scaling 1/m
 //! by (1 + 1e-15) in the parallel second half kick only, or adding the cross-chunk pair terms
 //! after the apple's own ones instead of before, makes both tests fail.
-use fruitdem_sim::physics::World;
+use fruitdem_sim::physics::{AppleInit, World};
 use fruitdem_sim::run::{initial_apples, run_with_options, RunControl, RunOptions};
 use fruitdem_sim::scenario::*;
 use fruitdem_sim::sink::{LogMessage, VecSink};
@@ -243,6 +243,22 @@ fn avx2_clone_gives_the_bytes_of_the_baseline_code() {
     }
 }
 
+/// Two worlds of `apples`: one on the baseline code, one on the AVX2 clones; `None`, with a
+/// note, on a CPU without AVX2 (where the clones never run, so there is nothing to compare).
+fn baseline_and_clone(s: &Scenario, apples: &[AppleInit]) -> Option<(World, World)> {
+    let mut base = World::new(s, apples);
+    base.set_avx2(false);
+    let mut clone = World::new(s, apples);
+    if !clone.set_avx2(true) {
+        eprintln!(
+            "NOTE: this CPU lacks {}: the AVX2 clone is not exercised",
+            fruitdem_sim::physics::world::AVX2_FEATURES
+        );
+        return None;
+    }
+    Some((base, clone))
+}
+
 /// The AVX2 clone's contact laws check the overlaps four at a time (the apple's part of δ
 /// against the allowed fraction of the smaller radius). With the allowed overlap made small, so
 /// that the falling apples exceed it, the clone fails at the same step with the same message as
@@ -284,16 +300,9 @@ fn avx2_overlap_check_fails_where_the_baseline_does() {
             );
         }
         let apples = initial_apples(&s).unwrap();
-        let mut base = World::new(&s, &apples);
-        base.set_avx2(false);
-        let mut clone = World::new(&s, &apples);
-        if !clone.set_avx2(true) {
-            eprintln!(
-                "NOTE: this CPU lacks {}: the AVX2 clone is not exercised",
-                fruitdem_sim::physics::world::AVX2_FEATURES
-            );
+        let Some((mut base, mut clone)) = baseline_and_clone(&s, &apples) else {
             return;
-        }
+        };
         if nan {
             // A non-finite position: its contacts' overlaps are NaN, which the check reports
             // (before the second half kick finds the apple).
@@ -331,16 +340,9 @@ fn avx2_kick_of_fast_spinning_apples_gives_the_bits_of_the_baseline() {
     for &i in &fast {
         apples[i].angular_velocity_rad_per_s = fruitdem_sim::physics::V3::new(250.0, -30.0, 40.0);
     }
-    let mut base = World::new(&s, &apples);
-    base.set_avx2(false);
-    let mut clone = World::new(&s, &apples);
-    if !clone.set_avx2(true) {
-        eprintln!(
-            "NOTE: this CPU lacks {}: the AVX2 clone is not exercised",
-            fruitdem_sim::physics::world::AVX2_FEATURES
-        );
+    let Some((mut base, mut clone)) = baseline_and_clone(&s, &apples) else {
         return;
-    }
+    };
     for _ in 0..300 {
         base.step().unwrap();
         clone.step().unwrap();

@@ -8,7 +8,6 @@
 //! product written out term by term), so the same bits. A group with a large turn (|ω·dt| ≥
 //! 0.02 rad, which needs `sin_cos`) or a non-finite one is done by the scalar code instead,
 //! before anything is stored; so are the last apples that do not fill a group.
-//!
 use super::super::{Inert, KickDrift, Kin};
 use super::{add_scaled, dot, load3, load_rows, scaled, store3, store_rows};
 use crate::physics::vec::{Quat, V3};

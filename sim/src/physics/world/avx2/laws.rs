@@ -5,17 +5,17 @@
 //! doubles and transposes them into one register per quantity: `delta` and `n` from
 //! [`Active`], k, c, `kt_coeff` and μ, the spring `xi` and the statistics from the
 //! [`Contact`] records (at scattered slab slots), the predicted velocities and radii from
-//! [`Kin`]. The spring rotation, the normal force, the tangential trial force, the Coulomb cap
-//! and the statistics are computed lane by lane as in [`LawCtx::rest`]; the spring and the
-//! statistics are transposed back and stored as rows. The peak tracker, the overlap check and
-//! the force and torque sums stay scalar and run contact by contact in walk order, as in the
-//! scalar laws. The last contacts that do not fill a group run the scalar law.
+//! [`Kin`]. The spring rotation, the normal force, the tangential trial force, the Coulomb cap,
+//! the statistics, the contact's force and the overlap check are computed lane by lane as in
+//! [`LawCtx::rest`]; the spring and the statistics are transposed back and stored as rows. The
+//! peak tracker and the force and torque sums stay scalar and run contact by contact in walk
+//! order, as in the scalar laws. The last contacts that do not fill a group run the scalar
+//! law.
 use super::super::{
     add_chunk_law, add_law, Active, At, Contact, Cross, Kin, LawCtx, LawOut, Out, Parts, Shared,
     NONE,
 };
 use super::{cross, dot, lanes, larger, load_rows, store_rows};
-
 use crate::physics::law;
 use crate::physics::vec::{Quat, V3};
 use std::arch::x86_64::*;
