@@ -855,6 +855,13 @@ fn needs_full_law(cfg: &ContactConfig) -> bool {
     cfg.normal_model != NormalModel::KuwabaraKono || has_rolling(cfg)
 }
 
+/// Whether the contact laws run four at a time in AVX2 registers (`avx2::laws`), on the serial
+/// and the parallel path alike: the world uses its AVX2 clones (`avx2`) and the plain law
+/// suffices (`full` false, see [`needs_full_law`]).
+fn plain_lanes(avx2: bool, full: bool) -> bool {
+    cfg!(target_arch = "x86_64") && avx2 && !full
+}
+
 /// Whether rolling or twisting resistance is on (their torque is then added to the sums).
 fn has_rolling(cfg: &ContactConfig) -> bool {
     cfg.rolling_resistance > 0.0 || cfg.twisting_resistance > 0.0
@@ -1650,11 +1657,7 @@ impl World {
         let has_roll = has_rolling(&self.cfg);
         let sums = (&mut self.force[..n], &mut self.torque[..n]);
         let full = needs_full_law(&self.cfg);
-        #[cfg(target_arch = "x86_64")]
-        let lanes = !full && self.avx2;
-        #[cfg(not(target_arch = "x86_64"))]
-        let lanes = false;
-        if lanes {
+        if plain_lanes(self.avx2, full) {
             // The plain laws four contacts at a time, with their accumulation in walk order
             // (the same bits as the loops below).
             // SAFETY: `avx2` is true only on a CPU with AVX2 (`World::set_avx2`).
@@ -3304,7 +3307,7 @@ fn laws_chunk<const FULL: bool>(
     ch.bad = None;
     let active = &ch.active[..ch.n_active];
     let (out, peaks, bad) = (&mut ch.out, &mut ch.peaks, &mut ch.bad);
-    if cfg!(target_arch = "x86_64") && !FULL && sh.avx2 {
+    if plain_lanes(sh.avx2, FULL) {
         // The plain laws four contacts at a time in AVX2 registers (the same bits).
         // SAFETY: `avx2` is true only on a CPU with AVX2 (`World::set_avx2`).
         #[cfg(target_arch = "x86_64")]
