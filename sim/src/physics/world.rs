@@ -921,6 +921,37 @@ fn add_law<const FULL: bool>(
             torque[j] -= arm_j.cross(&o.f);
         }
     }
+    note_law(k, o, peaks, bad);
+}
+
+/// [`add_law`] of a plain law (no rolling torque) whose torque terms are computed already:
+/// `ti` = (−r_i·n) × f and, for a pair, `tj` = (r_j·n) × f (the AVX2 plain laws compute them
+/// four contacts at a time). The same bits as [`add_law`].
+#[inline(always)]
+fn add_plain_terms(
+    k: usize,
+    a: &Active,
+    o: &LawOut,
+    (ti, tj): (V3, V3),
+    (force, torque): (&mut [V3], &mut [V3]),
+    peaks: &mut Vec<u32>,
+    bad: &mut Option<usize>,
+) {
+    let i = a.i as usize;
+    force[i] += o.f;
+    torque[i] += ti;
+    if a.j != NONE {
+        let j = a.j as usize;
+        force[j] -= o.f;
+        torque[j] -= tj;
+    }
+    note_law(k, o, peaks, bad);
+}
+
+/// Notes contact `k`'s confirmed peak in `peaks` and, if it is the first, its bad overlap in
+/// `bad` (the end of [`add_law`] and of the chunks' sums).
+#[inline(always)]
+fn note_law(k: usize, o: &LawOut, peaks: &mut Vec<u32>, bad: &mut Option<usize>) {
     if o.bad {
         // Rare: a branch, not a select on `bad` at every contact.
         std::hint::cold_path();
@@ -3206,12 +3237,12 @@ fn add_chunk_law<const FULL: bool>(
     k: usize,
     a: &Active,
     o: &LawOut,
-    (out, cross): (&mut Vec<Out>, &mut Vec<Cross>),
-    (force, torque): (&mut [V3], &mut [V3]),
-    (peaks, bad): (&mut Vec<u32>, &mut Option<usize>),
+    bufs: (&mut Vec<Out>, &mut Vec<Cross>),
+    sums: (&mut [V3], &mut [V3]),
+    notes: (&mut Vec<u32>, &mut Option<usize>),
 ) {
     let arm_i = a.n * (-kin.at(a.i as usize).r);
-    let (ti, tj) = if a.j == NONE {
+    let terms = if a.j == NONE {
         if FULL && sh.has_roll {
             (arm_i.cross(&o.f) + o.roll, V3::zeros())
         } else {
@@ -3225,6 +3256,26 @@ fn add_chunk_law<const FULL: bool>(
             (arm_i.cross(&o.f), arm_j.cross(&o.f))
         }
     };
+    add_chunk_terms::<FULL>(sh, (lo, hi), k, a, o, terms, bufs, sums, notes);
+}
+
+/// [`add_chunk_law`] with the torque terms (`ti`, `tj`) computed already: `ti` = (−r_i·n) × f
+/// (+ the rolling torque) and, for a pair, `tj` = (r_j·n) × f, or (r_j·n) × (−f) − the rolling
+/// torque with rolling resistance (the AVX2 plain laws compute the plain ones four contacts
+/// at a time).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn add_chunk_terms<const FULL: bool>(
+    sh: &Shared,
+    (lo, hi): (usize, usize),
+    k: usize,
+    a: &Active,
+    o: &LawOut,
+    (ti, tj): (V3, V3),
+    (out, cross): (&mut Vec<Out>, &mut Vec<Cross>),
+    (force, torque): (&mut [V3], &mut [V3]),
+    (peaks, bad): (&mut Vec<u32>, &mut Option<usize>),
+) {
     // The sums of the serial pass, term by term: force[i] += f, torque[i] += ti;
     // force[j] −= f, torque[j] += tj with rolling resistance, −= tj without
     // (x − y is x + (−y) bit for bit, so a deferred term stores −f and ∓tj).
@@ -3258,15 +3309,7 @@ fn add_chunk_law<const FULL: bool>(
             }
         }
     }
-    if o.bad {
-        std::hint::cold_path();
-        if bad.is_none() {
-            *bad = Some(k);
-        }
-    }
-    if o.peak {
-        peaks.push(k as u32);
-    }
+    note_law(k, o, peaks, bad);
 }
 
 /// Contact laws of the chunk's open contacts (spring rotations first, as in the serial pass),

@@ -7,13 +7,14 @@
 //! [`Contact`] records (at scattered slab slots), the predicted velocities and radii from
 //! [`Kin`]. The spring rotation, the normal force, the tangential trial force, the Coulomb cap,
 //! the statistics, the contact's force and the overlap check are computed lane by lane as in
-//! [`LawCtx::rest`]; the spring and the statistics are transposed back and stored as rows. The
-//! peak tracker and the force and torque sums stay scalar and run contact by contact in walk
+//! [`LawCtx::rest`], and so are the torque terms of the sums, (−r_i·n) × f and (r_j·n) × f; the
+//! spring and the statistics are transposed back and stored as rows. The peak tracker and the
+//! additions of the force and torque sums stay scalar and run contact by contact in walk
 //! order, as in the scalar laws. The last contacts that do not fill a group run the scalar
 //! law.
 use super::super::{
-    add_chunk_law, add_law, Active, At, Contact, Cross, Kin, LawCtx, LawOut, Out, Parts, Shared,
-    NONE,
+    add_chunk_law, add_chunk_terms, add_law, add_plain_terms, Active, At, Contact, Cross, Kin,
+    LawCtx, LawOut, Out, Parts, Shared, NONE,
 };
 use super::{cross, dot, lanes, larger, load_rows, store_rows};
 use crate::physics::law;
@@ -98,6 +99,8 @@ pub(in crate::physics::world) fn chunk_plain_laws(
 trait Sums {
     /// Add contact `k` of the walk (`a`, its law's result `o`).
     fn add(&mut self, k: usize, a: &Active, o: LawOut);
+    /// [`Sums::add`] with the torque terms computed already (see [`add_plain_terms`]).
+    fn add_terms(&mut self, k: usize, a: &Active, o: LawOut, terms: (V3, V3));
 }
 
 /// The serial pass's sums (see [`add_law`]).
@@ -114,6 +117,12 @@ impl Sums for SerialSums<'_, '_> {
     fn add(&mut self, k: usize, a: &Active, o: LawOut) {
         let sums = (&mut *self.force, &mut *self.torque);
         add_law::<false>(k, a, &o, self.kin, sums, false, self.peaks, self.bad);
+    }
+
+    #[inline(always)]
+    fn add_terms(&mut self, k: usize, a: &Active, o: LawOut, terms: (V3, V3)) {
+        let sums = (&mut *self.force, &mut *self.torque);
+        add_plain_terms(k, a, &o, terms, sums, self.peaks, self.bad);
     }
 }
 
@@ -145,6 +154,21 @@ impl Sums for ChunkSums<'_, '_> {
             (&mut *self.peaks, &mut *self.bad),
         );
     }
+
+    #[inline(always)]
+    fn add_terms(&mut self, k: usize, a: &Active, o: LawOut, terms: (V3, V3)) {
+        add_chunk_terms::<false>(
+            self.sh,
+            self.chunk,
+            k,
+            a,
+            &o,
+            terms,
+            (&mut *self.out, &mut *self.cross),
+            (&mut *self.force, &mut *self.torque),
+            (&mut *self.peaks, &mut *self.bad),
+        );
+    }
 }
 
 /// The plain laws of `active` (springs not yet rotated) in walk order: each contact's state is
@@ -164,14 +188,16 @@ fn each_plain<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
     let mut k = 0;
     for grp in groups {
         let grp: &[Active; 4] = grp.try_into().expect("chunks of four");
-        let (fnv, fv, bad_lanes) = group(ctx, slab, grp);
+        let (fnv, [fv, tiv, tjv], bad_lanes) = group(ctx, slab, grp);
         for (l, a) in grp.iter().enumerate() {
             let c = &mut slab[a.slot as usize];
             let peak = ctx.peak(c, a, fnv[l]);
             let bad = bad_lanes & (1 << l) != 0;
             let f = V3::new(fv[0][l], fv[1][l], fv[2][l]);
+            let ti = V3::new(tiv[0][l], tiv[1][l], tiv[2][l]);
+            let tj = V3::new(tjv[0][l], tjv[1][l], tjv[2][l]);
             let roll = V3::zeros();
-            sums.add(k, a, LawOut { f, roll, peak, bad });
+            sums.add_terms(k, a, LawOut { f, roll, peak, bad }, (ti, tj));
             k += 1;
         }
     }
@@ -184,16 +210,17 @@ fn each_plain<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
 }
 
 /// The lane part of the plain laws of one group of four contacts: updates their springs and
-/// statistics in the slab and returns their normal forces and their forces on the apple
-/// (normal and capped tangential), one lane per contact, and the overlap check of each (bit l
-/// set: lane l's overlap is beyond the limit or not finite).
+/// statistics in the slab and returns their normal forces, their forces f on the apple
+/// (normal and capped tangential) with the torque terms (−r_i·n) × f and (r_j·n) × f of the
+/// sums ([`add_plain_terms`]; a wall's second term is not used), one lane per contact, and
+/// the overlap check of each (bit l set: lane l's overlap is beyond the limit or not finite).
 #[target_feature(enable = "avx2")]
 #[inline]
 fn group<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
     ctx: &LawCtx<K, Q>,
     slab: &mut [Contact],
     grp: &[Active; 4],
-) -> ([f64; 4], [[f64; 4]; 3], i32) {
+) -> ([f64; 4], [[[f64; 4]; 3]; 3], i32) {
     let zero = _mm256_setzero_pd();
     let sign = _mm256_set1_pd(-0.0);
     let neg = |x| _mm256_xor_pd(x, sign);
@@ -368,9 +395,13 @@ fn group<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
     let r_min = _mm256_blendv_pd(ri, rj, _mm256_cmp_pd::<_CMP_LT_OQ>(rj, ri));
     let limit = _mm256_mul_pd(_mm256_set1_pd(ctx.cfg.max_overlap_fraction), r_min);
     let bad = _mm256_cmp_pd::<_CMP_NLE_UQ>(_mm256_mul_pd(delta, share), limit);
+    // The torque terms of the sums, as `add_law` computes them: (n·(−r_i)) × f and (n·r_j) × f.
+    let ti = cross(arm_i, f);
+    let tj = cross(arm_j, f);
+    let rows = |v: [__m256d; 3]| [lanes(v[0]), lanes(v[1]), lanes(v[2])];
     (
         lanes(fn_),
-        [lanes(f[0]), lanes(f[1]), lanes(f[2])],
+        [rows(f), rows(ti), rows(tj)],
         _mm256_movemask_pd(bad),
     )
 }
