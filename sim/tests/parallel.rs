@@ -267,7 +267,10 @@ fn baseline_and_clone(s: &Scenario, apples: &[AppleInit]) -> Option<(World, Worl
 /// than the overlap, neither fails. Mutation checks (2026-12-22), each making it fail: the
 /// larger radius instead of the smaller, the apple's part left out, an ordered comparison
 /// (false for a NaN overlap) in place of the unordered one, the lanes' results read in the
-/// wrong order.
+/// wrong order. The parallel path's chunks (two threads, AVX2) must fail alike; mutation
+/// checks (2026-12-23), each making it fail: a group's first bad lane taken as its first
+/// contact, a bad group not noted, every lane reading the first lane's record, and a chunk
+/// keeping its last bad overlap instead of its first.
 #[test]
 fn avx2_overlap_check_fails_where_the_baseline_does() {
     for (limit, nan, foam) in [
@@ -303,10 +306,15 @@ fn avx2_overlap_check_fails_where_the_baseline_does() {
         let Some((mut base, mut clone)) = baseline_and_clone(&s, &apples) else {
             return;
         };
+        // The parallel path's chunks run the same lanes, and must name the same contact.
+        let mut par = World::new(&s, &apples);
+        assert!(par.set_avx2(true));
+        par.parallel_min_apples = 0;
+        par.set_threads(Some(2)).unwrap();
         if nan {
             // A non-finite position: its contacts' overlaps are NaN, which the check reports
             // (before the second half kick finds the apple).
-            for w in [&mut base, &mut clone] {
+            for w in [&mut base, &mut clone, &mut par] {
                 for _ in 0..1500 {
                     w.step().unwrap();
                 }
@@ -315,11 +323,14 @@ fn avx2_overlap_check_fails_where_the_baseline_does() {
         }
         let fb = (0..6000).find_map(|_| base.step().err()).map(|e| e.what);
         let fc = (0..6000).find_map(|_| clone.step().err()).map(|e| e.what);
+        let fp = (0..6000).find_map(|_| par.step().err()).map(|e| e.what);
         // On the foam floor the apples' own part of the floor overlaps stays within 0.08 of
         // their radius (and the pairs' overlaps too): no failure, unless the share is lost.
         assert_eq!(fb.is_some(), !foam, "limit {limit}: {fb:?}");
         assert_eq!(fb, fc, "limit {limit}");
         assert_eq!(base.steps, clone.steps, "limit {limit}");
+        assert_eq!(fb, fp, "limit {limit}, two threads");
+        assert_eq!(base.steps, par.steps, "limit {limit}, two threads");
     }
 }
 

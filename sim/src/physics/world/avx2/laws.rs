@@ -101,6 +101,9 @@ trait Sums {
     fn add(&mut self, k: usize, a: &Active, o: LawOut);
     /// [`Sums::add`] with the torque terms computed already (see [`add_plain_terms`]).
     fn add_terms(&mut self, k: usize, a: &Active, o: LawOut, terms: (V3, V3));
+    /// Note contact `k`'s overlap as bad, if it is the first (as [`Sums::add`] does for a law
+    /// whose `bad` is set).
+    fn bad(&mut self, k: usize);
 }
 
 /// The serial pass's sums (see [`add_law`]).
@@ -123,6 +126,11 @@ impl Sums for SerialSums<'_, '_> {
     fn add_terms(&mut self, k: usize, a: &Active, o: LawOut, terms: (V3, V3)) {
         let sums = (&mut *self.force, &mut *self.torque);
         add_plain_terms(k, a, &o, terms, sums, self.peaks, self.bad);
+    }
+
+    #[inline(always)]
+    fn bad(&mut self, k: usize) {
+        self.bad.get_or_insert(k);
     }
 }
 
@@ -169,6 +177,11 @@ impl Sums for ChunkSums<'_, '_> {
             (&mut *self.peaks, &mut *self.bad),
         );
     }
+
+    #[inline(always)]
+    fn bad(&mut self, k: usize) {
+        self.bad.get_or_insert(k);
+    }
 }
 
 /// The plain laws of `active` (springs not yet rotated) in walk order: each contact's state is
@@ -188,11 +201,20 @@ fn each_plain<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
     let mut k = 0;
     for grp in groups {
         let grp: &[Active; 4] = grp.try_into().expect("chunks of four");
-        let (fnv, [fv, tiv, tjv], bad_lanes) = group(ctx, slab, grp);
+        let (cp, fnv, [fv, tiv, tjv], bad_lanes) = group(ctx, slab, grp);
+        if bad_lanes != 0 {
+            // Rare: the first bad overlap of the group, in walk order (the sums note only the
+            // first of the step).
+            std::hint::cold_path();
+            sums.bad(k + bad_lanes.trailing_zeros() as usize);
+        }
         for (l, a) in grp.iter().enumerate() {
-            let c = &mut slab[a.slot as usize];
+            // SAFETY: `cp[l]` points to the slab record of `a.slot`, in bounds (checked in
+            // `group`); the four are distinct, and neither `slab` nor another pointer into it
+            // is used while this reference lives.
+            let c = unsafe { &mut *cp[l] };
             let peak = ctx.peak(c, a, fnv[l]);
-            let bad = bad_lanes & (1 << l) != 0;
+            let bad = false;
             let f = V3::new(fv[0][l], fv[1][l], fv[2][l]);
             let ti = V3::new(tiv[0][l], tiv[1][l], tiv[2][l]);
             let tj = V3::new(tjv[0][l], tjv[1][l], tjv[2][l]);
@@ -209,8 +231,13 @@ fn each_plain<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
     }
 }
 
+/// What [`group`] returns: the four contacts' records in the slab; their normal forces; their
+/// forces f and torque terms (−r_i·n) × f and (r_j·n) × f, x, y and z of each, one lane per
+/// contact; and their overlap checks, one bit per lane.
+type GroupOut = ([*mut Contact; 4], [f64; 4], [[[f64; 4]; 3]; 3], i32);
+
 /// The lane part of the plain laws of one group of four contacts: updates their springs and
-/// statistics in the slab and returns their normal forces, their forces f on the apple
+/// statistics in the slab and returns their records, their normal forces, their forces f on the apple
 /// (normal and capped tangential) with the torque terms (−r_i·n) × f and (r_j·n) × f of the
 /// sums ([`add_plain_terms`]; a wall's second term is not used), one lane per contact, and
 /// the overlap check of each (bit l set: lane l's overlap is beyond the limit or not finite).
@@ -220,7 +247,7 @@ fn group<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
     ctx: &LawCtx<K, Q>,
     slab: &mut [Contact],
     grp: &[Active; 4],
-) -> ([f64; 4], [[[f64; 4]; 3]; 3], i32) {
+) -> GroupOut {
     let zero = _mm256_setzero_pd();
     let sign = _mm256_set1_pd(-0.0);
     let neg = |x| _mm256_xor_pd(x, sign);
@@ -400,6 +427,7 @@ fn group<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
     let tj = cross(arm_j, f);
     let rows = |v: [__m256d; 3]| [lanes(v[0]), lanes(v[1]), lanes(v[2])];
     (
+        cp,
         lanes(fn_),
         [rows(f), rows(ti), rows(tj)],
         _mm256_movemask_pd(bad),
