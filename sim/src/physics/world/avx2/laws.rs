@@ -237,10 +237,11 @@ fn each_plain<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
 type GroupOut = ([*mut Contact; 4], [f64; 4], [[[f64; 4]; 3]; 3], i32);
 
 /// The lane part of the plain laws of one group of four contacts: updates their springs and
-/// statistics in the slab and returns their records, their normal forces, their forces f on the apple
-/// (normal and capped tangential) with the torque terms (−r_i·n) × f and (r_j·n) × f of the
-/// sums ([`add_plain_terms`]; a wall's second term is not used), one lane per contact, and
-/// the overlap check of each (bit l set: lane l's overlap is beyond the limit or not finite).
+/// statistics in the slab and returns ([`GroupOut`]) their records, their normal forces, their
+/// forces f on the apple (normal and capped tangential) with the torque terms (−r_i·n) × f and
+/// (r_j·n) × f of the sums ([`add_plain_terms`]; a wall's second term is not used), one lane
+/// per contact, and the overlap check of each (bit l set: lane l's overlap is beyond the limit
+/// or not finite).
 #[target_feature(enable = "avx2")]
 #[inline]
 fn group<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
