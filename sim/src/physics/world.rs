@@ -948,6 +948,12 @@ fn add_plain_terms(
     note_law(k, o, peaks, bad);
 }
 
+/// Notes contact `k` as the step's (or chunk's) first bad overlap, unless one is noted already.
+#[inline(always)]
+fn note_bad(bad: &mut Option<usize>, k: usize) {
+    bad.get_or_insert(k);
+}
+
 /// Notes contact `k`'s confirmed peak in `peaks` and, if it is the first, its bad overlap in
 /// `bad` (the end of [`add_law`] and of the chunks' sums).
 #[inline(always)]
@@ -955,9 +961,7 @@ fn note_law(k: usize, o: &LawOut, peaks: &mut Vec<u32>, bad: &mut Option<usize>)
     if o.bad {
         // Rare: a branch, not a select on `bad` at every contact.
         std::hint::cold_path();
-        if bad.is_none() {
-            *bad = Some(k);
-        }
+        note_bad(bad, k);
     }
     if o.peak {
         peaks.push(k as u32);

@@ -13,8 +13,8 @@
 //! order, as in the scalar laws. The last contacts that do not fill a group run the scalar
 //! law.
 use super::super::{
-    add_chunk_law, add_chunk_terms, add_law, add_plain_terms, Active, At, Contact, Cross, Kin,
-    LawCtx, LawOut, Out, Parts, Shared, NONE,
+    add_chunk_law, add_chunk_terms, add_law, add_plain_terms, note_bad, Active, At, Contact, Cross,
+    Kin, LawCtx, LawOut, Out, Parts, Shared, NONE,
 };
 use super::{cross, dot, lanes, larger, load_rows, store_rows};
 use crate::physics::law;
@@ -130,7 +130,7 @@ impl Sums for SerialSums<'_, '_> {
 
     #[inline(always)]
     fn bad(&mut self, k: usize) {
-        self.bad.get_or_insert(k);
+        note_bad(self.bad, k);
     }
 }
 
@@ -180,7 +180,7 @@ impl Sums for ChunkSums<'_, '_> {
 
     #[inline(always)]
     fn bad(&mut self, k: usize) {
-        self.bad.get_or_insert(k);
+        note_bad(self.bad, k);
     }
 }
 
@@ -214,7 +214,7 @@ fn each_plain<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized>(
             // is used while this reference lives.
             let c = unsafe { &mut *cp[l] };
             let peak = ctx.peak(c, a, fnv[l]);
-            let bad = false;
+            let bad = false; // noted for the group above
             let f = V3::new(fv[0][l], fv[1][l], fv[2][l]);
             let ti = V3::new(tiv[0][l], tiv[1][l], tiv[2][l]);
             let tj = V3::new(tjv[0][l], tjv[1][l], tjv[2][l]);
