@@ -144,6 +144,50 @@ macro_rules! avx2_or_base {
     }};
 }
 
+/// `fn base / clone(args) -> R = body`: [`with_avx2_clone`] for a free function (the parallel
+/// step's per-thread phases).
+macro_rules! with_avx2_clone_fn {
+    ($(#[$m:meta])* fn $base:ident / $clone:ident($($a:ident: $t:ty),* $(,)?)
+        $(-> $r:ty)? = $body:ident) => {
+        $(#[$m])*
+        #[inline(never)]
+        fn $base($($a: $t),*) $(-> $r)? {
+            $body($($a),*)
+        }
+
+        #[doc = concat!("[`", stringify!($base), "`] compiled for [`AVX2_FEATURES`] (same bits).")]
+        // The arguments of `base`, whatever their number.
+        #[allow(clippy::too_many_arguments)]
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,bmi1,bmi2,lzcnt,popcnt")]
+        #[inline(never)]
+        fn $clone($($a: $t),*) $(-> $r)? {
+            $body($($a),*)
+        }
+    };
+}
+
+/// `avx2_or_base_fn!(flag, base / clone(args))`: the AVX2 clone of a free function made by
+/// [`with_avx2_clone_fn`] if `flag` ([`World::avx2`]) is set, else its baseline code.
+macro_rules! avx2_or_base_fn {
+    ($flag:expr, $base:ident / $clone:ident ($($arg:expr),* $(,)?)) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            if $flag {
+                // SAFETY: the flag is `World::avx2`, true only on a CPU with every feature of
+                // the clone (`World::new` and `World::set_avx2` set it from `cpu_has_avx2`).
+                unsafe { $clone($($arg),*) }
+            } else {
+                $base($($arg),*)
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            $base($($arg),*)
+        }
+    }};
+}
+
 /// Default of [`World::parallel_min_apples`]: boxes with fewer apples step on the calling
 /// thread **(ours, from the step bench on the idle 2-core development machine, 2026-12-14,
 /// parallel step of commit ed789c6, 2 threads against 1: 250 apples 0.367 vs 0.260 s (slower),
@@ -2947,19 +2991,42 @@ impl World {
                     let mut q = quat_l[tid].write().unwrap_or_else(|e| e.into_inner());
                     let mut k = kin_l[tid].write().unwrap_or_else(|e| e.into_inner());
                     let mut mv = false;
-                    for x in 0..hi - lo {
-                        let i = lo + x;
-                        mv |= kd.apply(
-                            &mut me.force[x],
-                            &mut me.torque[x],
-                            &mut me.vel[x],
-                            &mut me.omega[x],
-                            &mut p[x],
-                            &mut q[x],
-                            &mut k[x],
-                            &sh.inert[i],
-                            &sh.pos_at_build[i],
-                        );
+                    #[cfg(target_arch = "x86_64")]
+                    let lanes = sh.avx2;
+                    #[cfg(not(target_arch = "x86_64"))]
+                    let lanes = false;
+                    if lanes {
+                        #[cfg(target_arch = "x86_64")]
+                        {
+                            let arrays = avx2::kick::KickArrays {
+                                force: &mut *me.force,
+                                torque: &mut *me.torque,
+                                vel: &mut *me.vel,
+                                omega: &mut *me.omega,
+                                pos: &mut p,
+                                quat: &mut q,
+                                kin: &mut k,
+                                inert: &sh.inert[lo..hi],
+                                pos_at_build: &sh.pos_at_build[lo..hi],
+                            };
+                            // SAFETY: `avx2` is true only on a CPU with AVX2 (`World::set_avx2`).
+                            mv = unsafe { avx2::kick::kick_drift(&kd, arrays) };
+                        }
+                    } else {
+                        for x in 0..hi - lo {
+                            let i = lo + x;
+                            mv |= kd.apply(
+                                &mut me.force[x],
+                                &mut me.torque[x],
+                                &mut me.vel[x],
+                                &mut me.omega[x],
+                                &mut p[x],
+                                &mut q[x],
+                                &mut k[x],
+                                &sh.inert[i],
+                                &sh.pos_at_build[i],
+                            );
+                        }
                     }
                     drop((p, q, k));
                     if mv {
@@ -2983,16 +3050,20 @@ impl World {
                     {
                         let mut ps = pair_l[tid].write().unwrap_or_else(|e| e.into_inner());
                         let mut cross = cross_l[tid].write().unwrap_or_else(|e| e.into_inner());
-                        detect_chunk(
-                            &sh,
-                            st,
-                            tid,
-                            &pos_p,
-                            &kin_p,
-                            &quat_p,
-                            me.wall_slot,
-                            &mut ps,
-                            me.ch,
+                        avx2_or_base_fn!(
+                            sh.avx2,
+                            detect_chunk
+                                / detect_chunk_avx2(
+                                    &sh,
+                                    st,
+                                    tid,
+                                    &pos_p,
+                                    &kin_p,
+                                    &quat_p,
+                                    me.wall_slot,
+                                    &mut ps,
+                                    me.ch,
+                                )
                         );
                         let sums = (&mut *me.force, &mut *me.torque);
                         if needs_full_law(sh.cfg) {
@@ -3034,7 +3105,11 @@ impl World {
                         .map(|l| l.read().unwrap_or_else(|e| e.into_inner()))
                         .collect();
                     let earlier: Vec<&[Cross]> = cross_g.iter().map(|g| g.as_slice()).collect();
-                    accumulate_chunk(&sh, hdt, tid, &earlier, &pos_p, me);
+                    avx2_or_base_fn!(
+                        sh.avx2,
+                        accumulate_chunk
+                            / accumulate_chunk_avx2(&sh, hdt, tid, &earlier, &pos_p, me)
+                    );
                 }
                 let ch = &mut *me.ch;
                 let tl = &told[tid];
@@ -3118,11 +3193,27 @@ enum Stop {
     Check(usize),
 }
 
-/// Detection of the open contacts of the apples of chunk `tid`, in walk order, with their
-/// Begin/End messages (ids set later) into the chunk (as [`World::detect`] does for all).
+with_avx2_clone_fn! {
+    /// Detection of the open contacts of the apples of chunk `tid`, in walk order, with their
+    /// Begin/End messages (ids set later) into the chunk (as [`World::detect`] does for all).
+    #[allow(clippy::too_many_arguments)]
+    fn detect_chunk / detect_chunk_avx2(
+        sh: &Shared,
+        st: &ParStep,
+        tid: usize,
+        pos: &Parts<V3>,
+        kin: &Parts<Kin>,
+        quat: &Parts<Quat>,
+        wall_slot: &mut [u32],
+        pair_slot: &mut [u32],
+        ch: &mut Chunk,
+    ) = detect_chunk_body
+}
+
+/// See [`detect_chunk`].
 #[allow(clippy::too_many_arguments)]
-#[inline(never)]
-fn detect_chunk(
+#[inline(always)]
+fn detect_chunk_body(
     sh: &Shared,
     st: &ParStep,
     tid: usize,
@@ -3413,6 +3504,18 @@ fn laws_chunk<const FULL: bool>(
     }
 }
 
+with_avx2_clone_fn! {
+    /// See [`accumulate_chunk_body`].
+    fn accumulate_chunk / accumulate_chunk_avx2(
+        sh: &Shared,
+        hdt: f64,
+        tid: usize,
+        earlier: &[&[Cross]],
+        pos: &Parts<V3>,
+        me: &mut Own,
+    ) = accumulate_chunk_body
+}
+
 /// The rest of the force and torque sums of the chunk's apples in the serial walk order, then
 /// the second half kick. In that order an apple x gets first the terms of the pairs (i, x),
 /// i < x ascending, then those of its own contacts (walls, then pairs (x, j), j ascending).
@@ -3420,8 +3523,8 @@ fn laws_chunk<const FULL: bool>(
 /// chunk reaches; an [`World::inbound`] apple gets here first the terms of the pairs (i, x)
 /// with i in an earlier chunk, from that chunk's `Cross` list (chunks in order, each in walk
 /// order), then its deferred terms of this chunk (`out`, in walk order).
-#[inline(never)]
-fn accumulate_chunk(
+#[inline(always)]
+fn accumulate_chunk_body(
     sh: &Shared,
     hdt: f64,
     tid: usize,
