@@ -48,11 +48,12 @@
 //! the clones when the CPU has the features ([`World::set_avx2`]). Both round every operation
 //! alike, so they give the same bits. In the clones, the plain contact laws and the first half
 //! kick run four contacts or four apples at a time in AVX2 registers (module `avx2`, the same
-//! operations in the same order, so the same bits); so do the parallel step's chunks' plain
-//! contact laws when the world uses the clones. The calls into the clones (in
-//! `avx2_or_base!`) and into `avx2` are `unsafe` because of the CPU check; `avx2` itself reads
-//! and writes rows of four `f64` through raw pointers, inside records whose layout it checks
-//! when it compiles.
+//! operations in the same order, so the same bits). The parallel step's chunks do the same
+//! when the world uses the clones: their half kick and plain contact laws in AVX2 registers,
+//! their detection and force sums as clones (`with_avx2_clone_fn!`). The calls into the clones
+//! (in `avx2_or_base!` and `avx2_or_base_fn!`) and into `avx2` are `unsafe` because of the CPU
+//! check; `avx2` itself reads and writes rows of four `f64` through raw pointers, inside
+//! records whose layout it checks when it compiles.
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 
@@ -508,9 +509,8 @@ pub struct World {
     pub parallel_min_apples: usize,
     /// Thread count asked for by [`World::set_threads`] (`None`: that of the current pool).
     pool_threads: Option<usize>,
-    /// Whether the serial step runs its AVX2 clone, and the parallel step's chunks their plain
-    /// contact laws in AVX2 registers (see [`World::set_avx2`]); only ever true on a CPU that
-    /// has [`AVX2_FEATURES`].
+    /// Whether the serial step runs its AVX2 clone, and the parallel step's chunks their AVX2
+    /// code (see [`World::set_avx2`]); only ever true on a CPU that has [`AVX2_FEATURES`].
     avx2: bool,
     /// Thread pool of the parallel pass, the world's own.
     pool: PoolCell,
@@ -1211,9 +1211,11 @@ impl World {
     /// now used: never on a CPU without the features or off x86-64. In the clones, the plain
     /// contact laws and the first half kick run four contacts or apples at a time in AVX2
     /// registers (module `avx2`; signal3's whole 10-minute run −26 % of wall time, BENCHMARKS.md
-    /// (d) Session 19). The parallel step is baseline code (clones of it were tried: no gain in
-    /// the bulk bin, Session 7), except that with this setting on its chunks' plain contact laws
-    /// also run in AVX2 registers.
+    /// (d) Session 19). With this setting on, the parallel step's chunks run AVX2 code too: the
+    /// first half kick and the plain contact laws in AVX2 registers, and clones of the
+    /// detection and of the force sums with the second half kick (−15 % instructions for the
+    /// two-thread bulk bin, BENCHMARKS.md (d) Session 21; clones of the chunk functions alone
+    /// had shown no gain on the Intel machine of Session 7).
     pub fn set_avx2(&mut self, on: bool) -> bool {
         self.avx2 = on && cpu_has_avx2();
         self.avx2

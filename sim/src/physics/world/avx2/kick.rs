@@ -1,4 +1,5 @@
-//! The serial step's first half kick and drift ([`KickDrift::apply`]) four apples at a time.
+//! The first half kick and drift ([`KickDrift::apply`]) four apples at a time, for the serial
+//! step and for each chunk of the parallel one.
 //!
 //! Four consecutive apples' `V3` values (12 consecutive f64 in each array) are loaded as three
 //! rows and shuffled into one register per component; quaternions, [`Inert`] and [`Kin`]

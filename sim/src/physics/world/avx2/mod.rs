@@ -1,6 +1,6 @@
-//! Parts of the serial step's AVX2 clone written with explicit AVX2 instructions, four apples
-//! or four contacts at a time: the plain contact laws ([`laws`]) and the first half kick and
-//! drift ([`kick`]). Each lane does the same IEEE operations in the same order as the scalar
+//! Parts of the AVX2 code (the serial step's clone and the parallel step's chunks) written with
+//! explicit AVX2 instructions, four apples or four contacts at a time: the plain contact laws
+//! ([`laws`]) and the first half kick and drift ([`kick`]). Each lane does the same IEEE operations in the same order as the scalar
 //! code (no fused multiply–add; square root and division are correctly rounded either way), so
 //! the results are the same bits (`sim/tests/parallel.rs`,
 //! `avx2_clone_gives_the_bytes_of_the_baseline_code`, compares whole runs).
