@@ -193,9 +193,10 @@ struct RunArgs {
     #[command(flatten)]
     writer: WriterArgs,
     /// Threads of the parallel step, the calling thread included, used from
-    /// `--parallel-min-apples` apples on (default: one per core but one when a log is written,
-    /// so that the log's writer thread has a core of its own, at least one; one per core with
-    /// `--no-log`). The results are the same for any number.
+    /// `--parallel-min-apples` apples on (default: when a log is written, one per core but one,
+    /// so that the log's writer thread has a core of its own, but at least two on a machine
+    /// with two cores or more; one per core with `--no-log`). The results are the same for any
+    /// number.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     threads: Option<u64>,
     /// Apple count from which the step runs in parallel (default 1000: on the 2-core
@@ -205,7 +206,7 @@ struct RunArgs {
     parallel_min_apples: Option<u64>,
     /// Run the step with the baseline x86-64 code even where the CPU has AVX2 (by default the
     /// serial step's AVX2 clones are used there, with the contact laws and the first half kick
-    /// four at a time in AVX2 registers, and the parallel step's contact laws too: about 26 %
+    /// four at a time in AVX2 registers, and the parallel step's chunks likewise: about 26 %
     /// less wall time on a whole signal3 run). The results are the same bits either way.
     #[arg(long)]
     no_avx2: bool,
@@ -277,15 +278,22 @@ impl WriterArgs {
     }
 }
 
-/// The default thread count of the parallel step when a log is written: one per core but one
-/// (at least one), so that the writer thread does not take turns with the step's threads,
-/// which wait for each other at every phase of a step (on two cores the whole 10-minute bulk
-/// bin with its v2 log took 1,648 s on one thread and 1,715 s on two, one run after the
-/// other: BENCHMARKS.md (d) Session 13) **(ours)**. Alternated 40-s runs (Session 14) agree
-/// for the default v1 log, whose writer limits either way, but not for `--log-format v2
-/// --zstd-level 1`, with which two threads were 1.27× faster; the README says so.
+/// The default thread count of the parallel step when a log is written (see
+/// [`log_threads`]).
 fn threads_beside_writer() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get().saturating_sub(1).max(1))
+    log_threads(std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// The parallel step's default thread count with a log on `cores` cores **(ours)**: one per
+/// core but one, so that the log's writer thread has a core of its own, but at least two
+/// where there are two cores. On two cores, since the chunks run AVX2 code (Session 21), the
+/// whole 10-minute bulk bin with `--log-format v2 --zstd-level 1` took 1,110 s on two threads
+/// and 1,350 s on one, and 30 s of shaking with the default v1 log 77–82 s against 86–90 s,
+/// although the writer then takes turns with the step's threads (Session 13's code was 4 %
+/// slower on two: BENCHMARKS.md (d) Sessions 13 and 21). With more cores one is left to the
+/// writer, as before: that was not measured (no such machine).
+fn log_threads(cores: usize) -> usize {
+    cores.saturating_sub(1).max(2).min(cores.max(1))
 }
 
 impl RunArgs {
@@ -937,16 +945,17 @@ mod tests {
     }
 
     /// With a log the parallel step leaves the writer thread a core (one thread per core but
-    /// one, at least one); without a log it takes every core (the current rayon pool); a
-    /// `--threads` given is taken as it is, log or not.
+    /// one), but takes two on two cores; without a log it takes every core (the current rayon
+    /// pool); a `--threads` given is taken as it is, log or not.
     #[test]
-    fn default_threads_leave_the_writer_a_core() {
+    fn default_threads_leave_the_writer_a_core_from_three_cores_on() {
+        for (cores, threads) in [(0, 1), (1, 1), (2, 2), (3, 2), (4, 3), (8, 7), (64, 63)] {
+            assert_eq!(log_threads(cores), threads, "{cores} cores");
+        }
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        assert_eq!(options(&[]).threads, Some((cores - 1).max(1)));
-        assert_eq!(
-            options(&["--out", "x.mcap"]).threads,
-            Some((cores - 1).max(1))
-        );
+        let expected = if cores == 2 { 2 } else { (cores - 1).max(1) };
+        assert_eq!(options(&[]).threads, Some(expected));
+        assert_eq!(options(&["--out", "x.mcap"]).threads, Some(expected));
         assert_eq!(options(&["--no-log"]).threads, None);
         assert_eq!(options(&["--threads", "3"]).threads, Some(3));
         assert_eq!(options(&["--threads", "3", "--no-log"]).threads, Some(3));
