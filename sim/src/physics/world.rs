@@ -992,6 +992,59 @@ fn add_plain_terms(
     note_law(k, o, peaks, bad);
 }
 
+/// The apples' arrays the first half kick and drift reads and writes (all apples', or one
+/// chunk's), each of the same length.
+struct KickArrays<'a> {
+    force: &'a mut [V3],
+    torque: &'a mut [V3],
+    vel: &'a mut [V3],
+    omega: &'a mut [V3],
+    pos: &'a mut [V3],
+    quat: &'a mut [Quat],
+    kin: &'a mut [Kin],
+    inert: &'a [Inert],
+    pos_at_build: &'a [V3],
+}
+
+/// [`KickDrift::apply`] for every apple of `a`: four at a time in AVX2 registers if `lanes`
+/// ([`World::avx2`], only ever true on a CPU with AVX2), else one by one. Returns whether an
+/// apple moved more than half the skin since the last rebuild.
+#[inline(always)]
+fn kick_all(kd: &KickDrift, lanes: bool, a: KickArrays) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if lanes {
+        // SAFETY: `lanes` is `World::avx2`, true only on a CPU with AVX2 (`World::set_avx2`).
+        return unsafe { avx2::kick::kick_drift(kd, a) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = lanes;
+    // Every array sliced to one length first lets the compiler drop the loop's bounds checks.
+    let n = a.force.len();
+    let (force, torque, vel, omega) = (
+        a.force,
+        &mut a.torque[..n],
+        &mut a.vel[..n],
+        &mut a.omega[..n],
+    );
+    let (pos, quat, kin) = (&mut a.pos[..n], &mut a.quat[..n], &mut a.kin[..n]);
+    let (inert, pos_at_build) = (&a.inert[..n], &a.pos_at_build[..n]);
+    let mut moved = false;
+    for i in 0..n {
+        moved |= kd.apply(
+            &mut force[i],
+            &mut torque[i],
+            &mut vel[i],
+            &mut omega[i],
+            &mut pos[i],
+            &mut quat[i],
+            &mut kin[i],
+            &inert[i],
+            &pos_at_build[i],
+        );
+    }
+    moved
+}
+
 /// Notes contact `k` as the step's (or chunk's) first bad overlap, unless one is noted already.
 #[inline(always)]
 fn note_bad(bad: &mut Option<usize>, k: usize) {
@@ -1365,48 +1418,18 @@ impl World {
     fn kick_drift_body(&mut self, kd: &KickDrift) -> bool {
         let n = self.pos.len();
         // Half kick + drift; predicted velocities; force reset (one pass over the apples).
-        // Every array has `n` entries; slicing them to `n` first lets the compiler drop the
-        // bounds checks of the loop.
-        {
-            let (force, torque) = (&mut self.force[..n], &mut self.torque[..n]);
-            let (vel, omega) = (&mut self.vel[..n], &mut self.omega[..n]);
-            let (pos, quat) = (&mut self.pos[..n], &mut self.quat[..n]);
-            let kin = &mut self.kin[..n];
-            let (inert, pos_at_build) = (&self.inert[..n], &self.pos_at_build[..n]);
-            #[cfg(target_arch = "x86_64")]
-            if self.avx2 {
-                let arrays = avx2::kick::KickArrays {
-                    force,
-                    torque,
-                    vel,
-                    omega,
-                    pos,
-                    quat,
-                    kin,
-                    inert,
-                    pos_at_build,
-                };
-                // SAFETY: `avx2` is true only on a CPU with AVX2 (`World::set_avx2`).
-                return unsafe { avx2::kick::kick_drift(kd, arrays) };
-            }
-            {
-                let mut moved = false;
-                for i in 0..n {
-                    moved |= kd.apply(
-                        &mut force[i],
-                        &mut torque[i],
-                        &mut vel[i],
-                        &mut omega[i],
-                        &mut pos[i],
-                        &mut quat[i],
-                        &mut kin[i],
-                        &inert[i],
-                        &pos_at_build[i],
-                    );
-                }
-                moved
-            }
-        }
+        let arrays = KickArrays {
+            force: &mut self.force[..n],
+            torque: &mut self.torque[..n],
+            vel: &mut self.vel[..n],
+            omega: &mut self.omega[..n],
+            pos: &mut self.pos[..n],
+            quat: &mut self.quat[..n],
+            kin: &mut self.kin[..n],
+            inert: &self.inert[..n],
+            pos_at_build: &self.pos_at_build[..n],
+        };
+        kick_all(kd, self.avx2, arrays)
     }
 
     with_avx2_clone! {
@@ -2992,44 +3015,18 @@ impl World {
                     let mut p = pos_l[tid].write().unwrap_or_else(|e| e.into_inner());
                     let mut q = quat_l[tid].write().unwrap_or_else(|e| e.into_inner());
                     let mut k = kin_l[tid].write().unwrap_or_else(|e| e.into_inner());
-                    let mut mv = false;
-                    #[cfg(target_arch = "x86_64")]
-                    let lanes = sh.avx2;
-                    #[cfg(not(target_arch = "x86_64"))]
-                    let lanes = false;
-                    if lanes {
-                        #[cfg(target_arch = "x86_64")]
-                        {
-                            let arrays = avx2::kick::KickArrays {
-                                force: &mut *me.force,
-                                torque: &mut *me.torque,
-                                vel: &mut *me.vel,
-                                omega: &mut *me.omega,
-                                pos: &mut p,
-                                quat: &mut q,
-                                kin: &mut k,
-                                inert: &sh.inert[lo..hi],
-                                pos_at_build: &sh.pos_at_build[lo..hi],
-                            };
-                            // SAFETY: `avx2` is true only on a CPU with AVX2 (`World::set_avx2`).
-                            mv = unsafe { avx2::kick::kick_drift(&kd, arrays) };
-                        }
-                    } else {
-                        for x in 0..hi - lo {
-                            let i = lo + x;
-                            mv |= kd.apply(
-                                &mut me.force[x],
-                                &mut me.torque[x],
-                                &mut me.vel[x],
-                                &mut me.omega[x],
-                                &mut p[x],
-                                &mut q[x],
-                                &mut k[x],
-                                &sh.inert[i],
-                                &sh.pos_at_build[i],
-                            );
-                        }
-                    }
+                    let arrays = KickArrays {
+                        force: &mut *me.force,
+                        torque: &mut *me.torque,
+                        vel: &mut *me.vel,
+                        omega: &mut *me.omega,
+                        pos: &mut p,
+                        quat: &mut q,
+                        kin: &mut k,
+                        inert: &sh.inert[lo..hi],
+                        pos_at_build: &sh.pos_at_build[lo..hi],
+                    };
+                    let mv = kick_all(&kd, sh.avx2, arrays);
                     drop((p, q, k));
                     if mv {
                         moved.store(true, Relaxed);

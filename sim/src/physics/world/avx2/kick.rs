@@ -9,7 +9,7 @@
 //! product written out term by term), so the same bits. A group with a large turn (|ω·dt| ≥
 //! 0.02 rad, which needs `sin_cos`) or a non-finite one is done by the scalar code instead,
 //! before anything is stored; so are the last apples that do not fill a group.
-use super::super::{Inert, KickDrift, Kin};
+use super::super::{Inert, KickArrays, KickDrift, Kin};
 use super::{add_scaled, dot, load3, load_rows, scaled, store3, store_rows};
 use crate::physics::vec::{Quat, V3};
 use std::arch::x86_64::*;
@@ -26,19 +26,6 @@ const _: () = {
     assert!(offset_of!(Kin, v) == 0 && offset_of!(Kin, w) == 24);
     assert!(offset_of!(Kin, r) == 48 && offset_of!(Kin, inv_i) == 56);
 };
-
-/// The apples' arrays the half kick reads and writes, each of the same length.
-pub(in crate::physics::world) struct KickArrays<'a> {
-    pub force: &'a mut [V3],
-    pub torque: &'a mut [V3],
-    pub vel: &'a mut [V3],
-    pub omega: &'a mut [V3],
-    pub pos: &'a mut [V3],
-    pub quat: &'a mut [Quat],
-    pub kin: &'a mut [Kin],
-    pub inert: &'a [Inert],
-    pub pos_at_build: &'a [V3],
-}
 
 /// [`KickDrift::apply`] for every apple, in lanes of four where it can. Returns whether an apple
 /// moved more than half the skin since the last rebuild.
