@@ -99,6 +99,39 @@ fn bad_overrides_exit_2_naming_the_option() {
     );
 }
 
+/// A full disk (Linux's /dev/full fails every write with ENOSPC) is a runtime error that says
+/// what to do, not a panic or a silent truncation.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_full_disk_is_an_error_with_a_fix() {
+    assert!(
+        std::path::Path::new("/dev/full").exists(),
+        "this test needs Linux's /dev/full"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let o = run_in(
+        dir.path(),
+        &[
+            "--preset",
+            "drop",
+            "--out",
+            "/dev/full",
+            "--force",
+            "--quiet",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("cannot write log /dev/full")
+            && e.contains("No space left on device")
+            && e.contains("Fix: free space")
+            && e.contains("--log-format v2"),
+        "{e}"
+    );
+    assert!(!e.contains("panicked"), "{e}");
+}
+
 #[test]
 fn refuses_to_overwrite_without_force() {
     let dir = tempfile::tempdir().unwrap();

@@ -149,7 +149,7 @@ pub enum LogError {
     /// I/O or MCAP error on the output file. The message carries the whole cause chain
     /// (e.g. the OS error under an MCAP error), so `cause` is deliberately not exposed as
     /// `Error::source` (printing the chain again would repeat it).
-    #[error("cannot write log {path}: {}", chain(cause.as_ref()))]
+    #[error("cannot write log {path}: {}{}", chain(cause.as_ref()), fix(cause.as_ref()))]
     Io {
         /// The output file.
         path: String,
@@ -211,6 +211,25 @@ fn chain(e: &(dyn std::error::Error + 'static)) -> String {
         cause = c.source();
     }
     text
+}
+
+/// What to do about an error whose cause chain holds an [`std::io::Error`] of a kind the user
+/// can act on (a full disk or quota); empty otherwise.
+fn fix(e: &(dyn std::error::Error + 'static)) -> &'static str {
+    use std::io::ErrorKind::{FileTooLarge, QuotaExceeded, StorageFull};
+    let mut cause = Some(e);
+    while let Some(c) = cause {
+        if let Some(io) = c.downcast_ref::<std::io::Error>() {
+            if matches!(io.kind(), StorageFull | QuotaExceeded | FileTooLarge) {
+                return ". Fix: free space on the log's file system or write it elsewhere \
+                        (--out), or write a smaller log (--log-format v2, --no-viewer, \
+                        --viewer-rate-hz); the log written so far stays readable up to its \
+                        last complete chunk";
+            }
+        }
+        cause = c.source();
+    }
+    ""
 }
 
 /// The first error of the writer thread, as text, for the sending side.
