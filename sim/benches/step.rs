@@ -111,8 +111,13 @@ fn time_steps(w: &mut World, n: u32, threads: usize, timed: u64) -> f64 {
     let wall = t.elapsed().as_secs_f64();
     let cpu = cpu_s(true) - c0;
     let steps_per_s = timed as f64 / if threads == 1 { cpu } else { wall }.max(1e-12);
+    let rt = if threads > 1 {
+        format!("{:.0}", core_round_trip_ns())
+    } else {
+        "-".into()
+    };
     println!(
-        "{n:6}  {threads:7}  {timed:11}  {wall:6.3}  {cpu:5.3}  {:12.0}  {:15.3e}  {:14.3e}  {:13}  {:8}",
+        "{n:6}  {threads:7}  {timed:11}  {wall:6.3}  {cpu:5.3}  {:12.0}  {:15.3e}  {:14.3e}  {:13}  {:8}  {rt:>13}",
         timed as f64 / cpu,
         timed as f64 * n as f64 / wall,
         timed as f64 * n as f64 / cpu,
@@ -120,6 +125,43 @@ fn time_steps(w: &mut World, n: u32, threads: usize, timed: u64) -> f64 {
         w.rebuilds - r0
     );
     steps_per_s
+}
+
+/// Round trip of one cache line between this thread and another one (ns, median of 5 rounds of
+/// 100,000 hand-overs each way). The parallel step's threads share cache lines every step (the
+/// barriers, and the apples that neighbour pairs read across the threads' ranges), so its
+/// speed follows this figure; on a virtual machine it changes when the host moves the vCPUs:
+/// about 100 ns and about 500 ns on the machine of Session 22, from one second to the next.
+fn core_round_trip_ns() -> f64 {
+    use crossbeam_utils::CachePadded;
+    use std::sync::atomic::{AtomicU64, Ordering::*};
+    const N: u64 = 100_000;
+    let flag = CachePadded::new(AtomicU64::new(0));
+    let mut rounds: Vec<f64> = (0..5)
+        .map(|_| {
+            flag.store(0, SeqCst);
+            std::thread::scope(|sc| {
+                sc.spawn(|| {
+                    for i in 0..N {
+                        while flag.load(Acquire) != 2 * i + 1 {
+                            std::hint::spin_loop();
+                        }
+                        flag.store(2 * i + 2, Release);
+                    }
+                });
+                let t = Instant::now();
+                for i in 0..N {
+                    flag.store(2 * i + 1, Release);
+                    while flag.load(Acquire) != 2 * i + 2 {
+                        std::hint::spin_loop();
+                    }
+                }
+                t.elapsed().as_secs_f64() * 1e9 / N as f64
+            })
+        })
+        .collect();
+    rounds.sort_by(f64::total_cmp);
+    rounds[2]
 }
 
 /// The value after `name` on the command line, if it is there and parses.
@@ -146,7 +188,12 @@ fn main() {
         std::mem::size_of::<fruitdem_sim::physics::Contact>()
     );
     println!(
-        "apples  threads  timed_steps  wall_s  cpu_s  steps/s(cpu)  p-steps/s(wall)  p-steps/s(cpu)  open_contacts  rebuilds"
+        "core-to-core round trip at start: {:.0} ns (one cache line between two threads; the \
+         two-thread figures follow it, see `core_round_trip_ns`)",
+        core_round_trip_ns()
+    );
+    println!(
+        "apples  threads  timed_steps  wall_s  cpu_s  steps/s(cpu)  p-steps/s(wall)  p-steps/s(cpu)  open_contacts  rebuilds  round_trip_ns"
     );
     for &n in &[25u32, 83, 250, 1000, 2000] {
         if only.is_some_and(|o| o != n) {
@@ -517,11 +564,12 @@ fn speedup_ab(args: &[String]) {
         println!(
             "bulk bin {t:.0} s after the drive's start, {periods} periods: 1 thread {:.2} s, \
              2 threads {:.2} s wall; speed-up {:.3} (final states bit-identical; {} open \
-             contacts)",
+             contacts; core-to-core round trip after it {:.0} ns)",
             walls[0],
             walls[1],
             walls[0] / walls[1],
-            b.open_contact_count()
+            b.open_contact_count(),
+            core_round_trip_ns()
         );
     }
 }
