@@ -132,10 +132,14 @@ fn time_steps(w: &mut World, n: u32, threads: usize, timed: u64) -> f64 {
 /// barriers, and the apples that neighbour pairs read across the threads' ranges), so its
 /// speed follows this figure; on a virtual machine it changes when the host moves the vCPUs:
 /// about 100 ns and about 500 ns on the machine of Session 22, from one second to the next.
+/// NaN on a machine with one core (where the spinning hand-overs would take a time slice each).
 fn core_round_trip_ns() -> f64 {
     use crossbeam_utils::CachePadded;
     use std::sync::atomic::{AtomicU64, Ordering::*};
     const N: u64 = 100_000;
+    if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
+        return f64::NAN;
+    }
     let flag = CachePadded::new(AtomicU64::new(0));
     let mut rounds: Vec<f64> = (0..5)
         .map(|_| {
