@@ -222,9 +222,9 @@ fn fix(e: &(dyn std::error::Error + 'static)) -> &'static str {
         if let Some(io) = c.downcast_ref::<std::io::Error>() {
             if matches!(io.kind(), StorageFull | QuotaExceeded | FileTooLarge) {
                 return ". Fix: free space on the log's file system or write it elsewhere \
-                        (--out), or write a smaller log (--log-format v2, --no-viewer, \
-                        --viewer-rate-hz); the log written so far stays readable up to its \
-                        last complete chunk";
+                        (--out; --out-dir for a sweep), or write a smaller log (--log-format \
+                        v2, --no-viewer, --viewer-rate-hz); the log written so far stays \
+                        readable up to its last complete chunk";
             }
         }
         cause = c.source();
