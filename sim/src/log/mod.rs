@@ -165,7 +165,7 @@ pub enum LogError {
         path: String,
     },
     /// The output file cannot be created.
-    #[error("cannot create log file {path}: {cause}")]
+    #[error("cannot create log file {path}: {cause}{}", fix(cause))]
     Create {
         /// The output file.
         path: String,
@@ -214,7 +214,8 @@ fn chain(e: &(dyn std::error::Error + 'static)) -> String {
 }
 
 /// What to do about an error whose cause chain holds an [`std::io::Error`] of a kind the user
-/// can act on (a full disk or quota); empty otherwise.
+/// can act on (a full disk, a quota, a file size limit), for [`LogError::Io`] and
+/// [`LogError::Create`]; empty otherwise.
 fn fix(e: &(dyn std::error::Error + 'static)) -> &'static str {
     use std::io::ErrorKind::{FileTooLarge, QuotaExceeded, StorageFull};
     let mut cause = Some(e);
@@ -975,5 +976,28 @@ pub fn time_ns(time_s: f64) -> u64 {
         ns as u64
     } else {
         0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A full disk or quota when the log file is created names the same fix as when it is
+    /// written; other OS errors add nothing.
+    #[test]
+    fn creating_on_a_full_disk_names_the_fix() {
+        let create = |kind| LogError::Create {
+            path: "x.mcap".into(),
+            cause: std::io::Error::from(kind),
+        };
+        let full = create(std::io::ErrorKind::QuotaExceeded).to_string();
+        assert!(
+            full.starts_with("cannot create log file x.mcap: ")
+                && full.contains(". Fix: free space"),
+            "{full}"
+        );
+        let denied = create(std::io::ErrorKind::PermissionDenied).to_string();
+        assert!(!denied.contains("Fix"), "{denied}");
     }
 }
