@@ -80,7 +80,7 @@ fn scenario(count: u32, duration_s: f64) -> Scenario {
                 count,
                 radius_min_m: 0.0368,
                 radius_max_m: 0.0388,
-                numbering: Numbering::Layers,
+                numbering: Numbering::Auto,
             }),
             explicit: vec![],
         },

@@ -80,15 +80,18 @@ fn bulk_bin_and_drop_presets() {
     );
     assert_eq!(sine_of(&b).0, sine_of(&signal3()).0);
     assert_eq!(sine_of(&b).2, 4.0);
-    // The bulk bin numbers its apples by column (for the parallel step); the paper's boxes
-    // keep the order of placement, which their earlier logs were made with.
+    // The bulk bin numbers its apples by column (for the parallel step), and says so; the
+    // paper's boxes have the default, which numbers their few apples in the order of
+    // placement, as their earlier logs were made, and is not written to the log.
     assert_eq!(
         b.apples.random.as_ref().unwrap().numbering,
         Numbering::Columns
     );
+    assert!(to_toml(&b).contains("numbering = \"columns\""));
     for name in ["signal1", "signal2", "signal3"] {
-        let s = preset(name).unwrap();
-        assert_eq!(s.apples.random.unwrap().numbering, Numbering::Layers);
+        let r = preset(name).unwrap().apples.random.unwrap();
+        assert_eq!(r.numbering, Numbering::Auto);
+        assert_eq!(r.numbering.resolve(r.count), Numbering::Layers);
         assert!(!to_toml(&preset(name).unwrap()).contains("numbering"));
     }
 
@@ -501,7 +504,23 @@ fn bad_values_and_missing_keys_are_named() {
         e.contains("my.toml:5:") && e.contains("key `apples.random.numbering`"),
         "{e}"
     );
-    assert!(e.contains("\"layers\", \"columns\""), "{e}");
+    assert!(e.contains("\"auto\", \"layers\", \"columns\""), "{e}");
+    // An explicit numbering is kept, and written back; the default is not written.
+    for (text, want) in [
+        ("layers", Numbering::Layers),
+        ("columns", Numbering::Columns),
+        ("auto", Numbering::Auto),
+    ] {
+        let s = parse_str(&format!("{MINIMAL}numbering = \"{text}\"\n"), None).unwrap();
+        assert_eq!(s.apples.random.as_ref().unwrap().numbering, want);
+        let back = to_toml(&s);
+        assert_eq!(
+            back.contains("numbering"),
+            want != Numbering::Auto,
+            "{back}"
+        );
+        assert_eq!(parse_str(&back, None).unwrap(), s);
+    }
     let e = parse_err(&format!("{MINIMAL}[drive]\nkind = \"sin\"\n"));
     assert!(e.contains("did you mean \"sine\"?"), "{e}");
     let e = parse_err("[apples.random\n");

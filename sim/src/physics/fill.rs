@@ -8,8 +8,9 @@
 //! are filled bottom-up; the sites of the top layer are drawn at random. Radii are uniform in
 //! [radius_min_m, radius_max_m]; orientations are uniformly random unit quaternions; apples
 //! start at rest. The apples are numbered in the order of placement, or by lattice column
-//! ([`Numbering`]). All random numbers come from `ChaCha8Rng::seed_from_u64(seed)`, in a fixed
-//! order, so a fill is identical on every machine.
+//! across the box's longer side ([`Numbering`]; by default the apple count decides). All random
+//! numbers come from `ChaCha8Rng::seed_from_u64(seed)`, in a fixed order, so a fill is
+//! identical on every machine.
 //!
 //! Explicit apples are placed as given, with their velocities and the identity orientation.
 use super::vec::{normalized, Quat, V3};
@@ -100,11 +101,19 @@ pub fn random_fill(
             radius_m: r,
         });
     }
-    if fill.numbering == Numbering::Columns {
-        // The same apples, renumbered by site: x column, then y, then layer (a stable sort of
-        // distinct keys, so the order is fully determined).
+    if fill.numbering.resolve(fill.count) == Numbering::Columns {
+        // The same apples, renumbered by site: column along the longer horizontal side, then
+        // across it, then layer (a sort of distinct keys, so the order is fully determined).
+        let along_x = container.length_x_m >= container.width_y_m;
         let mut order: Vec<usize> = (0..count).collect();
-        order.sort_by_key(|&k| sites[k]);
+        order.sort_unstable_by_key(|&k| {
+            let (ix, iy, l) = sites[k];
+            if along_x {
+                (ix, iy, l)
+            } else {
+                (iy, ix, l)
+            }
+        });
         out = order.into_iter().map(|k| out[k]).collect();
     }
     Ok(out)
@@ -195,5 +204,84 @@ mod tests {
         assert_eq!(half.iter().map(|s| s.2).max(), Some(12));
         let bottom = half.iter().filter(|s| s.2 == 0).count();
         assert!((70..=84).contains(&bottom), "{bottom} of 154 bottom sites");
+    }
+
+    /// A fill of `count` apples in a `length_x_m` × `width_y_m` box, numbered `numbering`.
+    fn fill_of(
+        count: u32,
+        length_x_m: f64,
+        width_y_m: f64,
+        numbering: Numbering,
+    ) -> Vec<AppleInit> {
+        let s = preset("signal3").unwrap();
+        let mut fill = s.apples.random.clone().unwrap();
+        fill.count = count;
+        fill.numbering = numbering;
+        let mut container = s.container.clone();
+        container.length_x_m = length_x_m;
+        container.width_y_m = width_y_m;
+        random_fill(&fill, &container, 3).unwrap()
+    }
+
+    #[test]
+    fn auto_numbering_is_layers_below_the_threshold_and_columns_from_it() {
+        use crate::scenario::AUTO_COLUMNS_FROM_APPLES as N;
+        for (count, expected) in [(N - 1, Numbering::Layers), (N, Numbering::Columns)] {
+            let auto: Vec<_> = fill_of(count, 2.0, 1.5, Numbering::Auto)
+                .iter()
+                .map(key)
+                .collect();
+            let want: Vec<_> = fill_of(count, 2.0, 1.5, expected).iter().map(key).collect();
+            let other = if expected == Numbering::Layers {
+                Numbering::Columns
+            } else {
+                Numbering::Layers
+            };
+            let not: Vec<_> = fill_of(count, 2.0, 1.5, other).iter().map(key).collect();
+            assert_eq!(auto, want, "{count} apples: auto is not {expected:?}");
+            assert_ne!(auto, not, "{count} apples: the two numberings coincide");
+        }
+        // The parallel step's default threshold is the same count, so that every box it
+        // splits by default is split into vertical slabs.
+        assert_eq!(
+            N as usize,
+            crate::physics::world::DEFAULT_PARALLEL_MIN_APPLES
+        );
+    }
+
+    #[test]
+    fn columns_cut_across_the_longer_side() {
+        // 0.6 m × 1.2 m: the columns run along y, so the first half of the ids is the half of
+        // the box with the smaller y (a plane across the longer side between the halves).
+        let s = preset("signal3").unwrap();
+        let r_max = s.apples.random.as_ref().unwrap().radius_max_m;
+        let d = 2.0 * r_max * LATTICE_SPACING_PER_DIAMETER;
+        let (nx, ny) = ((0.6 / d).floor(), (1.2 / d).floor());
+        let (x0, y0) = (-nx * d / 2.0 + d / 2.0, -ny * d / 2.0 + d / 2.0);
+        let cols = fill_of(600, 0.6, 1.2, Numbering::Columns);
+        let sc: Vec<_> = cols.iter().map(|a| site_of(a, d, x0, y0)).collect();
+        let by_y = |s: &(i64, i64, i64)| (s.1, s.0, s.2);
+        assert!(
+            sc.windows(2).all(|w| by_y(&w[0]) < by_y(&w[1])),
+            "y-first order broken"
+        );
+        let (a, b) = sc.split_at(300);
+        let a_max = a.iter().map(|s| s.1).max().unwrap();
+        let b_min = b.iter().map(|s| s.1).min().unwrap();
+        assert!(a_max <= b_min, "halves overlap in y: {a_max} > {b_min}");
+        // The same apples as the layer numbering, and the x-first order when x is longer.
+        let mut k1: Vec<_> = cols.iter().map(key).collect();
+        let mut k2: Vec<_> = fill_of(600, 0.6, 1.2, Numbering::Layers)
+            .iter()
+            .map(key)
+            .collect();
+        k1.sort_unstable();
+        k2.sort_unstable();
+        assert_eq!(k1, k2);
+        let wide = fill_of(600, 1.2, 0.6, Numbering::Columns);
+        let (nx, ny) = ((1.2 / d).floor(), (0.6 / d).floor());
+        let (x0, y0) = (-nx * d / 2.0 + d / 2.0, -ny * d / 2.0 + d / 2.0);
+        let sw: Vec<_> = wide.iter().map(|a| site_of(a, d, x0, y0)).collect();
+        assert!(sw.windows(2).all(|w| w[0] < w[1]), "x-first order broken");
     }
 }

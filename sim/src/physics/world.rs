@@ -193,7 +193,9 @@ macro_rules! avx2_or_base_fn {
 /// thread **(ours, from the step bench on the idle 2-core development machine, 2026-12-14,
 /// parallel step of commit ed789c6, 2 threads against 1: 250 apples 0.367 vs 0.260 s (slower),
 /// 1000 apples 0.254–0.259 vs 0.284 s, 2000 apples 0.234–0.237 vs 0.328 s, the 2000-apple bulk
-/// bin 0.491–0.495 vs 0.780–0.788 s; BENCHMARKS.md (d) Session 3)**.
+/// bin 0.491–0.495 vs 0.780–0.788 s; BENCHMARKS.md (d) Session 3)**. By default a random fill
+/// of this many apples or more is numbered by column, so that the threads' ranges of ids are
+/// vertical slabs ([`crate::scenario::AUTO_COLUMNS_FROM_APPLES`], kept equal by a test).
 pub const DEFAULT_PARALLEL_MIN_APPLES: usize = 1_000;
 
 /// Chunk-balance weight of one apple (integration, detection, force sum) and of one open

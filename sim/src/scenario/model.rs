@@ -233,34 +233,61 @@ pub struct RandomFill {
     /// Upper end of the radius range (m).
     pub radius_max_m: f64,
     /// How the apples are numbered (their ids); the placement is the same either way.
-    #[serde(default, skip_serializing_if = "Numbering::is_layers")]
+    #[serde(default, skip_serializing_if = "Numbering::is_auto")]
     pub numbering: Numbering,
 }
 
 /// How a random fill numbers its apples **(ours)**. The same apples are placed at the same
 /// sites with the same radii and orientations; only their ids differ. The ids fix the order
-/// in which the contact forces are summed, so the two numberings give equally valid but not
+/// in which the contact forces are summed, so the numberings give equally valid but not
 /// identical runs.
 ///
 /// The parallel step gives each thread a contiguous range of ids. With `layers`, the ranges
-/// are horizontal slabs of the fill: the bottom slab has fewer apples and more contacts per
-/// apple than the top one, and the work of the per-apple phases cannot be balanced with that
-/// of the contact phases. With `columns`, the ranges are vertical slabs across the box's
-/// length (x), each with the same mix of bottom and top apples.
+/// are horizontal slabs of the fill: in a shallow bed nearly every apple then touches an apple
+/// of the other thread's range, and in a deep one the bottom slab has fewer apples and more
+/// contacts per apple than the top one. With `columns`, the ranges are vertical slabs across
+/// the box's longer side, each with the same mix of bottom and top apples, and only the apples
+/// at the planes between slabs touch another thread's. The default, `auto`, is `columns` from
+/// [`AUTO_COLUMNS_FROM_APPLES`] apples on, where the step runs in parallel by default, and
+/// `layers` below (BENCHMARKS.md (d) Session 23: a 2,000-apple bed on two threads took 6.9–9.1 s
+/// numbered by layer, 3.4–3.8 s by column, 5.8–6.3 s on one thread either way).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Numbering {
-    /// Layer by layer from the floor upward, x fastest, then y (the order of placement).
+    /// `columns` from [`AUTO_COLUMNS_FROM_APPLES`] apples on, `layers` below (the default; not
+    /// written to scenario files, and part of the scenario format: a scenario without the key
+    /// is numbered by this rule).
     #[default]
+    Auto,
+    /// Layer by layer from the floor upward, x fastest, then y (the order of placement).
     Layers,
-    /// Column by column: by lattice x first, then y, then height (from the floor up).
+    /// Column by column across the box's longer horizontal side: by lattice x first, then y,
+    /// then height (from the floor up) when `length_x_m >= width_y_m`; by y first, then x,
+    /// then height otherwise.
     Columns,
 }
 
+/// Apple count from which [`Numbering::Auto`] numbers by column **(ours)**: the parallel
+/// step's default threshold (`physics::world::DEFAULT_PARALLEL_MIN_APPLES`, which a test
+/// keeps equal to it), so that every box the step splits between threads by default is split
+/// into vertical slabs. A number of apples, not a run setting, so that a scenario's results
+/// never depend on how it is run.
+pub const AUTO_COLUMNS_FROM_APPLES: u32 = 1_000;
+
 impl Numbering {
     /// The default numbering (not written to scenario files).
-    pub fn is_layers(&self) -> bool {
-        *self == Numbering::Layers
+    pub fn is_auto(&self) -> bool {
+        *self == Numbering::Auto
+    }
+
+    /// The numbering a fill of `count` apples gets: [`Numbering::Layers`] or
+    /// [`Numbering::Columns`] ([`Numbering::Auto`] decided by the count).
+    pub fn resolve(self, count: u32) -> Numbering {
+        match self {
+            Numbering::Auto if count >= AUTO_COLUMNS_FROM_APPLES => Numbering::Columns,
+            Numbering::Auto => Numbering::Layers,
+            n => n,
+        }
     }
 }
 

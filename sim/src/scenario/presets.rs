@@ -82,7 +82,7 @@ fn jonagold_fill(count: u32) -> ApplesConfig {
             count,
             radius_min_m: JONAGOLD_RADIUS_MIN_M,
             radius_max_m: JONAGOLD_RADIUS_MAX_M,
-            numbering: Numbering::Layers,
+            numbering: Numbering::Auto,
         }),
         explicit: Vec::new(),
     }

@@ -3,7 +3,7 @@
 use super::error::ScenarioError;
 use super::model::{
     DriveConfig, NormalModel, Numbering, Regression, RestitutionSpec, RollingModel, Scenario,
-    SideMode, WallName,
+    SideMode, WallName, AUTO_COLUMNS_FROM_APPLES,
 };
 use std::fmt::Write as _;
 
@@ -282,15 +282,18 @@ pub fn commented_toml(s: &Scenario) -> String {
         );
         let _ = writeln!(w, "radius_min_m = {}", f(r.radius_min_m));
         let _ = writeln!(w, "radius_max_m = {}", f(r.radius_max_m));
-        if r.numbering == Numbering::Columns {
-            let _ = writeln!(
-                w,
-                "# Apple ids by lattice column (x, then y, then height) instead of layer by \
-                 layer\n# (\"layers\", the default): the same placement, and equal work for \
-                 the threads\n# of the parallel step."
-            );
-            let _ = writeln!(w, "numbering = \"columns\"");
-        }
+        let _ = writeln!(
+            w,
+            "# Apple ids: \"layers\" (layer by layer, the order of placement), \"columns\" (by\n\
+             # lattice column across the box's longer side, then height: equal work for the\n\
+             # threads of the parallel step) or \"auto\" (the default: columns from {} apples on).",
+            AUTO_COLUMNS_FROM_APPLES
+        );
+        let _ = match r.numbering {
+            Numbering::Auto => writeln!(w, "# numbering = \"auto\""),
+            Numbering::Layers => writeln!(w, "numbering = \"layers\""),
+            Numbering::Columns => writeln!(w, "numbering = \"columns\""),
+        };
     }
     for (i, e) in a.explicit.iter().enumerate() {
         let _ = writeln!(w, "\n# Explicit apple {i}.");
