@@ -149,6 +149,28 @@ mod tests {
         )
     }
 
+    /// The lattice site of each apple of a fill of spacing `d` in a `length_x_m` × `width_y_m`
+    /// floor (the origin of [`random_fill`]'s lattice, from the box alone).
+    fn sites(
+        apples: &[AppleInit],
+        d: f64,
+        length_x_m: f64,
+        width_y_m: f64,
+    ) -> Vec<(i64, i64, i64)> {
+        let (nx, ny) = ((length_x_m / d).floor(), (width_y_m / d).floor());
+        let (x0, y0) = (-nx * d / 2.0 + d / 2.0, -ny * d / 2.0 + d / 2.0);
+        apples.iter().map(|a| site_of(a, d, x0, y0)).collect()
+    }
+
+    /// Whether two fills hold the same apples (positions, radii, orientations), in any order.
+    fn same_apples(a: &[AppleInit], b: &[AppleInit]) -> bool {
+        let mut ka: Vec<[u64; 8]> = a.iter().map(key).collect();
+        let mut kb: Vec<[u64; 8]> = b.iter().map(key).collect();
+        ka.sort_unstable();
+        kb.sort_unstable();
+        ka == kb
+    }
+
     /// Bit pattern of everything an apple starts with, to compare fills as sets.
     fn key(a: &AppleInit) -> [u64; 8] {
         let (p, q) = (a.position_m, a.orientation);
@@ -177,17 +199,12 @@ mod tests {
         assert_eq!(layers.len(), 2000);
 
         // The same apples (positions, radii, orientations), only renumbered.
-        let mut a: Vec<[u64; 8]> = cols.iter().map(key).collect();
-        let mut b: Vec<[u64; 8]> = layers.iter().map(key).collect();
-        a.sort_unstable();
-        b.sort_unstable();
-        assert_eq!(a, b);
+        assert!(same_apples(&cols, &layers));
 
+        // 14 × 11 sites per layer.
         let d = 2.0 * fill.radius_max_m * LATTICE_SPACING_PER_DIAMETER;
-        let (nx, ny) = (14.0, 11.0);
-        let (x0, y0) = (-nx * d / 2.0 + d / 2.0, -ny * d / 2.0 + d / 2.0);
-        let sc: Vec<_> = cols.iter().map(|a| site_of(a, d, x0, y0)).collect();
-        let sl: Vec<_> = layers.iter().map(|a| site_of(a, d, x0, y0)).collect();
+        let (lx, wy) = (s.container.length_x_m, s.container.width_y_m);
+        let (sc, sl) = (sites(&cols, d, lx, wy), sites(&layers, d, lx, wy));
         // Columns: x, then y, then height, strictly increasing (one apple per site).
         assert!(sc.windows(2).all(|w| w[0] < w[1]), "columns order broken");
         assert_eq!((sc[0].0, sc[1999].0), (0, 13));
@@ -256,10 +273,8 @@ mod tests {
         let s = preset("signal3").unwrap();
         let r_max = s.apples.random.as_ref().unwrap().radius_max_m;
         let d = 2.0 * r_max * LATTICE_SPACING_PER_DIAMETER;
-        let (nx, ny) = ((0.6 / d).floor(), (1.2 / d).floor());
-        let (x0, y0) = (-nx * d / 2.0 + d / 2.0, -ny * d / 2.0 + d / 2.0);
         let cols = fill_of(600, 0.6, 1.2, Numbering::Columns);
-        let sc: Vec<_> = cols.iter().map(|a| site_of(a, d, x0, y0)).collect();
+        let sc = sites(&cols, d, 0.6, 1.2);
         let by_y = |s: &(i64, i64, i64)| (s.1, s.0, s.2);
         assert!(
             sc.windows(2).all(|w| by_y(&w[0]) < by_y(&w[1])),
@@ -270,18 +285,11 @@ mod tests {
         let b_min = b.iter().map(|s| s.1).min().unwrap();
         assert!(a_max <= b_min, "halves overlap in y: {a_max} > {b_min}");
         // The same apples as the layer numbering, and the x-first order when x is longer.
-        let mut k1: Vec<_> = cols.iter().map(key).collect();
-        let mut k2: Vec<_> = fill_of(600, 0.6, 1.2, Numbering::Layers)
-            .iter()
-            .map(key)
-            .collect();
-        k1.sort_unstable();
-        k2.sort_unstable();
-        assert_eq!(k1, k2);
-        let wide = fill_of(600, 1.2, 0.6, Numbering::Columns);
-        let (nx, ny) = ((1.2 / d).floor(), (0.6 / d).floor());
-        let (x0, y0) = (-nx * d / 2.0 + d / 2.0, -ny * d / 2.0 + d / 2.0);
-        let sw: Vec<_> = wide.iter().map(|a| site_of(a, d, x0, y0)).collect();
+        assert!(same_apples(
+            &cols,
+            &fill_of(600, 0.6, 1.2, Numbering::Layers)
+        ));
+        let sw = sites(&fill_of(600, 1.2, 0.6, Numbering::Columns), d, 1.2, 0.6);
         assert!(sw.windows(2).all(|w| w[0] < w[1]), "x-first order broken");
     }
 }
