@@ -7,6 +7,7 @@
 use anyhow::{anyhow, Context as _};
 use clap::{Args, Parser, Subcommand};
 use fruitdem_sim::log::{LogFormat, LogWriter, WriterOptions};
+use fruitdem_sim::physics::world::DEFAULT_PARALLEL_MIN_APPLES;
 use fruitdem_sim::progress;
 use fruitdem_sim::run::{run_with_options, Progress, RunControl, RunOptions, RunReport, SimError};
 use fruitdem_sim::scenario::{self, Scenario};
@@ -120,7 +121,8 @@ struct BatchArgs {
     list: bool,
     /// Threads of each run's parallel step (used from 1,000 apples on, see `run
     /// --parallel-min-apples`; the results are the same for any number). Default 1: the runs
-    /// in parallel use the cores.
+    /// in parallel use the cores. More threads in all (--jobs × N) than cores make the steps
+    /// several times slower (a warning says so).
     #[arg(long, value_name = "N", default_value_t = 1,
           value_parser = clap::value_parser!(u64).range(1..))]
     threads_per_run: u64,
@@ -196,7 +198,7 @@ struct RunArgs {
     /// `--parallel-min-apples` apples on (default: when a log is written, one per core but one,
     /// so that the log's writer thread has a core of its own, but at least two on a machine
     /// with two cores or more; one per core with `--no-log`). The results are the same for any
-    /// number.
+    /// number; more threads than cores make the step several times slower (a warning says so).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     threads: Option<u64>,
     /// Apple count from which the step runs in parallel (default 1000: on the 2-core
@@ -281,7 +283,7 @@ impl WriterArgs {
 /// The default thread count of the parallel step when a log is written (see
 /// [`log_threads`]).
 fn threads_beside_writer() -> usize {
-    log_threads(std::thread::available_parallelism().map_or(1, |n| n.get()))
+    log_threads(cores())
 }
 
 /// The parallel step's default thread count with a log on `cores` cores **(ours)**: one per
@@ -296,7 +298,43 @@ fn log_threads(cores: usize) -> usize {
     cores.saturating_sub(1).max(2).min(cores.max(1))
 }
 
+/// The machine's cores (as the standard library counts them: affinity and cgroup quotas
+/// included), at least 1.
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// The warning for `runs` runs at once whose parallel steps each use `threads` threads, when
+/// together they are more than the machine's `cores` (`what` names the options that set them).
+/// The step's threads wait for each other at barriers several times per step; a thread that is
+/// not running holds them all up, so threads beyond the cores make the step several times
+/// slower (BENCHMARKS.md (d) Session 24: on two cores, `--preset bulk_bin --no-log
+/// --duration-s 2` took 2.6–4.4 s on two threads, 4.5–5.0 s on one and 7.4–8.6 s on three or
+/// four). The results are the same for any count.
+fn oversubscription(what: &str, threads: usize, runs: usize, cores: usize) -> Option<String> {
+    let total = threads.saturating_mul(runs);
+    (threads > 1 && total > cores).then(|| {
+        format!(
+            "{what}: {total} threads of parallel steps on {cores} core{}. The step's threads \
+             wait for each other at every step, so threads beyond the cores make it several \
+             times slower (the results are the same); use at most {cores} in all",
+            if cores == 1 { "" } else { "s" }
+        )
+    })
+}
+
 impl RunArgs {
+    /// [`oversubscription`] for this run of `apples` apples on `cores` cores: only when
+    /// `--threads` is given and the step runs in parallel (from `--parallel-min-apples` apples).
+    fn threads_warning(&self, apples: usize, cores: usize) -> Option<String> {
+        let t = usize::try_from(self.threads?).unwrap_or(usize::MAX);
+        let min = self.run_options().parallel_min_apples;
+        if apples < min {
+            return None;
+        }
+        oversubscription(&format!("--threads {t}"), t, 1, cores)
+    }
+
     fn run_options(&self) -> RunOptions {
         let defaults = RunOptions::default();
         RunOptions {
@@ -501,6 +539,9 @@ fn cmd_run(args: RunArgs) -> Result<u8, Failure> {
     let warnings = scenario::validate(&s).map_err(|e| usage(with_source(e, &args)))?;
     if !args.quiet {
         for w in &warnings {
+            eprintln!("warning: {w}");
+        }
+        if let Some(w) = args.threads_warning(s.apples.count(), cores()) {
             eprintln!("warning: {w}");
         }
     }
@@ -842,11 +883,21 @@ fn cmd_batch(
 
     let interrupt = Arc::new(AtomicBool::new(false));
     register_signals(&interrupt).map_err(runtime)?;
-    let jobs = a.jobs.map_or_else(
-        || std::thread::available_parallelism().map_or(1, |n| n.get()),
-        |j| usize::try_from(j).unwrap_or(1),
-    );
+    let jobs = a
+        .jobs
+        .map_or_else(cores, |j| usize::try_from(j).unwrap_or(1));
     let total = indices.len();
+    let parallel = indices
+        .iter()
+        .any(|&i| plan.runs[i].scenario.apples.count() >= DEFAULT_PARALLEL_MIN_APPLES);
+    if !a.quiet && parallel {
+        let tpr = usize::try_from(a.threads_per_run).unwrap_or(usize::MAX);
+        let at_once = jobs.min(total);
+        let what = format!("--jobs {at_once} × --threads-per-run {tpr}");
+        if let Some(w) = oversubscription(&what, tpr, at_once, cores()) {
+            eprintln!("warning: {w}");
+        }
+    }
     let done = std::sync::atomic::AtomicUsize::new(0);
     let quiet = a.quiet;
     let started = Instant::now();
@@ -959,5 +1010,53 @@ mod tests {
         assert_eq!(options(&["--no-log"]).threads, None);
         assert_eq!(options(&["--threads", "3"]).threads, Some(3));
         assert_eq!(options(&["--threads", "3", "--no-log"]).threads, Some(3));
+    }
+
+    /// More threads of parallel steps than cores is a warning naming the options, the
+    /// total and the cores; one thread per run, or no more threads in all than cores, is not.
+    #[test]
+    fn more_step_threads_than_cores_is_a_warning() {
+        let w = oversubscription("--threads 3", 3, 1, 2).expect("3 threads on 2 cores");
+        assert!(
+            w.starts_with("--threads 3: 3 threads of parallel steps on 2 cores."),
+            "{w}"
+        );
+        assert!(w.ends_with("use at most 2 in all"), "{w}");
+        let w = oversubscription("two runs", 2, 2, 3).expect("2 × 2 threads on 3 cores");
+        assert!(
+            w.starts_with("two runs: 4 threads of parallel steps on 3 cores."),
+            "{w}"
+        );
+        assert!(oversubscription("x", 3, 1, 1)
+            .unwrap()
+            .contains(" on 1 core."));
+        assert!(oversubscription("x", usize::MAX, 2, 8).is_some());
+        for (threads, runs, cores) in [(2, 1, 2), (2, 2, 4), (1, 64, 2), (1, 1, 1), (4, 1, 64)] {
+            assert_eq!(oversubscription("x", threads, runs, cores), None);
+        }
+    }
+
+    /// `run` warns only for a `--threads` given, and only when the step runs in parallel
+    /// (from `--parallel-min-apples` apples on).
+    #[test]
+    fn the_run_warns_only_for_a_parallel_step() {
+        let run = |args: &[&str]| {
+            let cli =
+                Cli::try_parse_from(std::iter::once("fruitdem-sim").chain(args.iter().copied()))
+                    .expect("valid arguments");
+            cli.run
+        };
+        let three = run(&["--threads", "3"]);
+        assert!(three
+            .threads_warning(DEFAULT_PARALLEL_MIN_APPLES, 2)
+            .is_some());
+        assert_eq!(
+            three.threads_warning(DEFAULT_PARALLEL_MIN_APPLES - 1, 2),
+            None
+        );
+        assert_eq!(three.threads_warning(5_000, 3), None);
+        let always = run(&["--threads", "3", "--parallel-min-apples", "0"]);
+        assert!(always.threads_warning(25, 2).is_some());
+        assert_eq!(run(&[]).threads_warning(5_000, 1), None);
     }
 }

@@ -571,3 +571,80 @@ fn progress_lines_where_standard_error_is_not_a_terminal() {
         stderr(&o)
     );
 }
+
+/// More threads of the parallel step than cores is a warning (the step's threads would wait
+/// for each other; see BENCHMARKS.md (d) Session 24), for `run --threads` and for a sweep's
+/// `--jobs × --threads-per-run`, and not when the threads fit the cores or `--quiet` is given.
+#[test]
+fn more_step_threads_than_cores_is_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let over = (cores + 1).to_string();
+    let fits = cores.to_string();
+    let run = |threads: &str, quiet: bool| {
+        let mut args = vec![
+            "--preset",
+            "signal1",
+            "--duration-s",
+            "0.05",
+            "--no-log",
+            "--parallel-min-apples",
+            "0",
+            "--threads",
+            threads,
+        ];
+        if quiet {
+            args.push("--quiet");
+        }
+        let o = run_in(dir.path(), &args);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        stderr(&o)
+    };
+    let e = run(&over, false);
+    let s = if cores == 1 { "" } else { "s" };
+    let expected =
+        format!("warning: --threads {over}: {over} threads of parallel steps on {cores} core{s}.");
+    assert!(e.contains(&expected), "{e}");
+    assert!(!run(&over, true).contains("warning"));
+    if cores > 1 {
+        assert!(!run(&fits, false).contains("threads of parallel steps"));
+    }
+    // A sweep of the bulk bin (2,000 apples, so its runs' steps are parallel), settled for
+    // 10 ms and shaken for 10 ms.
+    let sweep = |threads: &str| {
+        let out = dir.path().join(format!("runs{threads}"));
+        let o = run_in(
+            dir.path(),
+            &[
+                "sweep",
+                "--preset",
+                "bulk_bin",
+                "--seeds",
+                "1",
+                "--duration-s",
+                "0.01",
+                "--set",
+                "time.settling.min_time_s=0.005",
+                "--set",
+                "time.settling.max_time_s=0.01",
+                "--jobs",
+                "1",
+                "--threads-per-run",
+                threads,
+                "--out-dir",
+                out.to_str().unwrap(),
+            ],
+        );
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        stderr(&o)
+    };
+    let e = sweep(&over);
+    let expected = format!(
+        "warning: --jobs 1 × --threads-per-run {over}: {over} threads of parallel steps on \
+         {cores} core{s}."
+    );
+    assert!(e.contains(&expected), "{e}");
+    if cores > 1 {
+        assert!(!sweep(&fits).contains("threads of parallel steps"));
+    }
+}

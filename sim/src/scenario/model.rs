@@ -218,6 +218,15 @@ pub struct ApplesConfig {
     pub explicit: Vec<ExplicitApple>,
 }
 
+impl ApplesConfig {
+    /// The number of apples: the random fill's count, or the explicit list's length.
+    pub fn count(&self) -> usize {
+        self.random
+            .as_ref()
+            .map_or(self.explicit.len(), |r| r.count as usize)
+    }
+}
+
 fn default_density() -> f64 {
     800.0
 }
