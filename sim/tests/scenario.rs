@@ -624,3 +624,89 @@ fn cli_refuses_undamped_foam_with_exit_2_and_no_log() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+/// The `drop` preset with its one apple replaced by a lattice of `n[0] × n[1] × n[2]` apples
+/// (x, y, z) of radius 0.0378 m, 0.08 m apart (so only the six axis neighbours are within
+/// 1.25 × the diameter, 0.0945 m; the diagonal ones are 0.113 m apart), in a box 0.08 m per
+/// apple along x and y, listed in the order of `key` (the apple's lattice indices → a sort
+/// key; ties keep the layer order, x fastest, then y, then z).
+fn lattice(n: [usize; 3], key: impl Fn([usize; 3]) -> usize) -> Scenario {
+    let mut s = preset("drop").unwrap();
+    let h = 0.08;
+    s.container.length_x_m = n[0] as f64 * h;
+    s.container.width_y_m = n[1] as f64 * h;
+    s.container.height_z_m = n[2] as f64 * h + 0.5;
+    let mut sites = Vec::new();
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                sites.push([i, j, k]);
+            }
+        }
+    }
+    sites.sort_by_key(|&c| key(c));
+    let at = |i: usize, len: f64| -len / 2.0 + h / 2.0 + i as f64 * h;
+    s.apples.explicit = sites
+        .iter()
+        .map(|&[i, j, k]| ExplicitApple {
+            position_m: [
+                at(i, s.container.length_x_m),
+                at(j, s.container.width_y_m),
+                h / 2.0 + k as f64 * h,
+            ],
+            velocity_m_per_s: [0.0; 3],
+            angular_velocity_rad_per_s: [0.0; 3],
+            radius_m: 0.0378,
+        })
+        .collect();
+    s
+}
+
+fn order_warnings(s: &Scenario) -> Vec<String> {
+    validate(s)
+        .expect("a valid scenario")
+        .into_iter()
+        .filter(|w| w.key == "apples.explicit")
+        .map(|w| w.message)
+        .collect()
+}
+
+/// An explicit list of 1,000 apples or more whose halves part many neighbour pairs (a bed four
+/// apples deep listed layer by layer) is warned about, with the shares worked out by hand; the
+/// same apples sorted along the longer side, a deep bin in layer order, and a list below 1,000
+/// apples are not.
+#[test]
+fn explicit_lists_in_an_order_that_splits_badly_between_threads_are_warned_about() {
+    // 25 × 12 × 4 = 1,200 apples. Neighbour pairs: per layer 24·12 + 25·11 = 563 along x and
+    // y, four layers 2,252, and 300·3 = 900 vertical: 3,152. Layer order: the halves are
+    // layers 0–1 and 2–3, parted by the 300 vertical pairs between layers 1 and 2: 9.5 %.
+    // Sorted by x (48 apples per x column, ties in layer order): the first half is columns
+    // 0–11 and layers 0–1 of column 12, so the halves are parted by 24 pairs on each side of
+    // column 12 and its 12 vertical pairs between layers 1 and 2: 60, 1.9 %.
+    let layers = |[i, j, k]: [usize; 3]| (k * 12 + j) * 25 + i;
+    let w = order_warnings(&lattice([25, 12, 4], layers));
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(w[0].starts_with("1200 apples are listed in an order"), "{}", w[0]);
+    assert!(w[0].contains(": 9.5 % of the neighbouring pairs"), "{}", w[0]);
+    assert!(w[0].contains("against 1.9 % for the same apples sorted by x"), "{}", w[0]);
+    let by_x = |[i, j, k]: [usize; 3]| i * 10_000 + layers([i, j, k]);
+    assert_eq!(order_warnings(&lattice([25, 12, 4], by_x)), Vec::<String>::new());
+    // The same bed turned by 90°: the longer side is y, and the advice follows it.
+    let layers_y = |[i, j, k]: [usize; 3]| (k * 25 + j) * 12 + i;
+    let w = order_warnings(&lattice([12, 25, 4], layers_y));
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(w[0].contains("sorted by y, the box's longer side"), "{}", w[0]);
+    // A deep bin, 10 × 10 × 12 = 1,200 in layer order: 3,260 pairs, 100 parted (3.1 %, and
+    // sorted by x 120 are): no warning.
+    let deep = |[i, j, k]: [usize; 3]| (k * 10 + j) * 10 + i;
+    assert_eq!(order_warnings(&lattice([10, 10, 12], deep)), Vec::<String>::new());
+    // A long narrow bin, 40 × 5 × 12 = 2,400 in layer order: 4,260 pairs in the layers and
+    // 2,200 vertical; 200 parted (3.1 %), three times the 60 of the list sorted by x (columns
+    // 0–19), but under the 5 % of a split worth a warning.
+    let narrow = |[i, j, k]: [usize; 3]| (k * 5 + j) * 40 + i;
+    assert_eq!(order_warnings(&lattice([40, 5, 12], narrow)), Vec::<String>::new());
+    // 24 × 10 × 4 = 960 apples in layer order (9.6 % parted, 1.6 % sorted by x), below the
+    // parallel step's threshold: no warning.
+    let small = |[i, j, k]: [usize; 3]| (k * 10 + j) * 24 + i;
+    assert_eq!(order_warnings(&lattice([24, 10, 4], small)), Vec::<String>::new());
+}

@@ -7,6 +7,22 @@ use crate::physics::materials;
 /// occupies **(ours: 0.58, inside the 0.55–0.60 range of random loose packing)**.
 pub const LOOSE_PACKING_FRACTION: f64 = 0.58;
 
+/// Explicit lists of this many apples or more are checked for an order that splits badly
+/// between the threads of the parallel step: the step's default threshold, from which it runs
+/// in parallel.
+pub const ORDER_CHECK_FROM_APPLES: usize = crate::physics::world::DEFAULT_PARALLEL_MIN_APPLES;
+/// Neighbours, for the order check: centres closer than this times the sum of the two radii
+/// **(ours: a quarter diameter of gap, as in a lattice written with some room)**.
+pub const ORDER_NEIGHBOUR_REACH: f64 = 1.25;
+/// The order check warns when the two halves of the list (each thread of a two-thread step
+/// takes a contiguous range of apple ids) part more than this share of the neighbour pairs
+/// **(ours)**...
+pub const POOR_SPLIT_SHARE: f64 = 0.05;
+/// ...and more than this many times the share parted by the same apples sorted along the box's
+/// longer horizontal side **(ours)**. A deep bin in layer order parts about as many pairs as one
+/// in column order and is not warned about; a bed a few apples deep in layer order is.
+pub const POOR_SPLIT_RATIO: f64 = 2.0;
+
 /// Error when dt exceeds this fraction of the shortest expected contact time (physics.md §4).
 pub const DT_ERROR_FRACTION: f64 = 1.0 / 10.0;
 /// Warning when dt exceeds this fraction of the shortest expected contact time (physics.md §4).
@@ -505,12 +521,12 @@ fn check_apples(s: &Scenario, w: &mut Vec<Warning>) -> Result<(), ScenarioError>
                 });
             }
         }
-        (None, false) => check_explicit(s)?,
+        (None, false) => check_explicit(s, w)?,
     }
     Ok(())
 }
 
-fn check_explicit(s: &Scenario) -> Result<(), ScenarioError> {
+fn check_explicit(s: &Scenario, w: &mut Vec<Warning>) -> Result<(), ScenarioError> {
     let b = &s.container;
     let has = |w: WallName| b.walls.contains(&w);
     for (i, a) in s.apples.explicit.iter().enumerate() {
@@ -546,11 +562,27 @@ fn check_explicit(s: &Scenario) -> Result<(), ScenarioError> {
         }
     }
     let apples = &s.apples.explicit;
-    for i in 0..apples.len() {
-        for j in i + 1..apples.len() {
+    let n = apples.len();
+    // The order check: which half of the list each apple is in, and which half of the same
+    // apples sorted along the longer horizontal side (ties by position in the list).
+    let along = usize::from(b.width_y_m > b.length_x_m);
+    let mut sorted: Vec<usize> = (0..n).collect();
+    sorted.sort_by(|&i, &j| apples[i].position_m[along].total_cmp(&apples[j].position_m[along]));
+    let mut first_sorted = vec![false; n];
+    for &i in &sorted[..n / 2] {
+        first_sorted[i] = true;
+    }
+    let (mut near, mut parted, mut parted_sorted) = (0usize, 0usize, 0usize);
+    for i in 0..n {
+        for j in i + 1..n {
             let (p, q) = (apples[i].position_m, apples[j].position_m);
             let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
             let sum = apples[i].radius_m + apples[j].radius_m;
+            if d < ORDER_NEIGHBOUR_REACH * sum {
+                near += 1;
+                parted += usize::from((i < n / 2) != (j < n / 2));
+                parted_sorted += usize::from(first_sorted[i] != first_sorted[j]);
+            }
             if d < sum {
                 return Err(ScenarioError::new(
                     format!("apples.explicit[{j}].position_m"),
@@ -564,7 +596,41 @@ fn check_explicit(s: &Scenario) -> Result<(), ScenarioError> {
             }
         }
     }
+    if let Some(warning) = order_warning(n, near, parted, parted_sorted, along) {
+        w.push(warning);
+    }
     Ok(())
+}
+
+/// The warning for an explicit list of `n` apples whose two halves part `parted` of its `near`
+/// neighbour pairs, against `parted_sorted` for the list sorted along axis `along` (0 = x,
+/// 1 = y); see [`POOR_SPLIT_SHARE`] and [`POOR_SPLIT_RATIO`].
+fn order_warning(
+    n: usize,
+    near: usize,
+    parted: usize,
+    parted_sorted: usize,
+    along: usize,
+) -> Option<Warning> {
+    let share = |k: usize| k as f64 / near as f64;
+    let poor = n >= ORDER_CHECK_FROM_APPLES
+        && near > 0
+        && share(parted) > POOR_SPLIT_SHARE
+        && parted as f64 > POOR_SPLIT_RATIO * parted_sorted as f64;
+    let axis = ["x", "y"][along];
+    poor.then(|| Warning {
+        key: "apples.explicit".into(),
+        message: format!(
+            "{n} apples are listed in an order that splits badly between the threads of the \
+             parallel step (used from {ORDER_CHECK_FROM_APPLES} apples; each thread takes a \
+             range of the list): {:.1} % of the neighbouring pairs have one apple in each half \
+             of the list, against {:.1} % for the same apples sorted by {axis}, the box's \
+             longer side. The results are the same either way, but two threads may be no \
+             faster than one; for speed, list the apples sorted by {axis}",
+            100.0 * share(parted),
+            100.0 * share(parted_sorted)
+        ),
+    })
 }
 
 /// Shortest expected contact time (s) of the scenario: undamped Hertz,
