@@ -671,12 +671,22 @@ fn order_warnings(s: &Scenario) -> Vec<String> {
         .collect()
 }
 
+/// The one order warning of `s`, which must contain each of `needles`.
+fn order_warning(s: &Scenario, needles: &[&str]) {
+    let w = order_warnings(s);
+    assert_eq!(w.len(), 1, "{w:?}");
+    for n in needles {
+        assert!(w[0].contains(n), "{:?} lacks {n:?}", w[0]);
+    }
+}
+
 /// An explicit list of 1,000 apples or more whose halves part many neighbour pairs (a bed four
 /// apples deep listed layer by layer) is warned about, with the shares worked out by hand; the
 /// same apples sorted along the longer side, a deep bin in layer order, and a list below 1,000
 /// apples are not.
 #[test]
 fn explicit_lists_in_an_order_that_splits_badly_between_threads_are_warned_about() {
+    let none = Vec::<String>::new();
     // 25 × 12 × 4 = 1,200 apples. Neighbour pairs: per layer 24·12 + 25·11 = 563 along x and
     // y, four layers 2,252, and 300·3 = 900 vertical: 3,152. Layer order: the halves are
     // layers 0–1 and 2–3, parted by the 300 vertical pairs between layers 1 and 2: 9.5 %.
@@ -684,29 +694,31 @@ fn explicit_lists_in_an_order_that_splits_badly_between_threads_are_warned_about
     // 0–11 and layers 0–1 of column 12, so the halves are parted by 24 pairs on each side of
     // column 12 and its 12 vertical pairs between layers 1 and 2: 60, 1.9 %.
     let layers = |[i, j, k]: [usize; 3]| (k * 12 + j) * 25 + i;
-    let w = order_warnings(&lattice([25, 12, 4], layers));
-    assert_eq!(w.len(), 1, "{w:?}");
-    assert!(w[0].starts_with("1200 apples are listed in an order"), "{}", w[0]);
-    assert!(w[0].contains(": 9.5 % of the neighbouring pairs"), "{}", w[0]);
-    assert!(w[0].contains("against 1.9 % for the same apples sorted by x"), "{}", w[0]);
+    let needles = [
+        "1200 apples are listed in an order",
+        ": 9.5 % of the neighbouring pairs",
+        "against 1.9 % for the same apples sorted by x",
+    ];
+    order_warning(&lattice([25, 12, 4], layers), &needles);
     let by_x = |[i, j, k]: [usize; 3]| i * 10_000 + layers([i, j, k]);
-    assert_eq!(order_warnings(&lattice([25, 12, 4], by_x)), Vec::<String>::new());
+    assert_eq!(order_warnings(&lattice([25, 12, 4], by_x)), none);
     // The same bed turned by 90°: the longer side is y, and the advice follows it.
     let layers_y = |[i, j, k]: [usize; 3]| (k * 25 + j) * 12 + i;
-    let w = order_warnings(&lattice([12, 25, 4], layers_y));
-    assert_eq!(w.len(), 1, "{w:?}");
-    assert!(w[0].contains("sorted by y, the box's longer side"), "{}", w[0]);
+    order_warning(
+        &lattice([12, 25, 4], layers_y),
+        &["sorted by y, the box's longer side"],
+    );
     // A deep bin, 10 × 10 × 12 = 1,200 in layer order: 3,260 pairs, 100 parted (3.1 %, and
     // sorted by x 120 are): no warning.
     let deep = |[i, j, k]: [usize; 3]| (k * 10 + j) * 10 + i;
-    assert_eq!(order_warnings(&lattice([10, 10, 12], deep)), Vec::<String>::new());
+    assert_eq!(order_warnings(&lattice([10, 10, 12], deep)), none);
     // A long narrow bin, 40 × 5 × 12 = 2,400 in layer order: 4,260 pairs in the layers and
     // 2,200 vertical; 200 parted (3.1 %), three times the 60 of the list sorted by x (columns
     // 0–19), but under the 5 % of a split worth a warning.
     let narrow = |[i, j, k]: [usize; 3]| (k * 5 + j) * 40 + i;
-    assert_eq!(order_warnings(&lattice([40, 5, 12], narrow)), Vec::<String>::new());
+    assert_eq!(order_warnings(&lattice([40, 5, 12], narrow)), none);
     // 24 × 10 × 4 = 960 apples in layer order (9.6 % parted, 1.6 % sorted by x), below the
     // parallel step's threshold: no warning.
     let small = |[i, j, k]: [usize; 3]| (k * 10 + j) * 24 + i;
-    assert_eq!(order_warnings(&lattice([24, 10, 4], small)), Vec::<String>::new());
+    assert_eq!(order_warnings(&lattice([24, 10, 4], small)), none);
 }
