@@ -568,9 +568,10 @@ fn cmd_run(args: RunArgs) -> Result<u8, Failure> {
     register_signals(&interrupt).map_err(runtime)?;
 
     let bar = progress_bar(&args);
+    let watch = (!args.no_log).then(|| LogWatch::new(&out));
     let progress = match &bar {
-        Some(b) => Some(progress_callback(b.clone())),
-        None if !args.quiet => Some(progress_lines(args.progress_every_s)),
+        Some(b) => Some(progress_callback(b.clone(), watch)),
+        None if !args.quiet => Some(progress_lines(args.progress_every_s, watch)),
         None => None,
     };
     let mut control = RunControl {
@@ -689,30 +690,96 @@ fn progress_bar(args: &RunArgs) -> Option<ProgressBar> {
     Some(bar)
 }
 
-fn progress_callback(bar: ProgressBar) -> Box<dyn FnMut(Progress) + Send> {
+/// Bytes free for an unprivileged user on the file system of `path` (`None` where that cannot
+/// be known).
+fn free_bytes(path: &Path) -> Option<u64> {
+    #[cfg(unix)]
+    {
+        let s = rustix::fs::statvfs(path).ok()?;
+        Some(s.f_bavail.saturating_mul(s.f_frsize))
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = path;
+        None
+    }
+}
+
+/// The log being written, as the progress output reports it: its size, the forecast of its
+/// size at the end, and a warning when its disk will not hold the rest
+/// ([`progress::LogForecast`]).
+struct LogWatch {
+    path: PathBuf,
+    forecast: progress::LogForecast,
+}
+
+impl LogWatch {
+    fn new(path: &Path) -> Self {
+        LogWatch {
+            path: path.to_path_buf(),
+            forecast: progress::LogForecast::new(),
+        }
+    }
+
+    /// At report `p`: the log's part of the progress line ([`progress::log_part`]; `None` when
+    /// the log is not a regular file, e.g. a pipe), and the disk warning, once.
+    fn report(&mut self, p: &Progress) -> (Option<String>, Option<String>) {
+        let Some(written) = std::fs::metadata(&self.path)
+            .ok()
+            .filter(|m| m.is_file())
+            .map(|m| m.len())
+        else {
+            return (None, None);
+        };
+        let expected = self.forecast.update(p, written);
+        let warning = expected
+            .zip(free_bytes(&self.path))
+            .and_then(|(e, free)| self.forecast.disk_warning(e, written, free));
+        (Some(progress::log_part(written, expected)), warning)
+    }
+}
+
+fn progress_callback(
+    bar: ProgressBar,
+    mut watch: Option<LogWatch>,
+) -> Box<dyn FnMut(Progress) + Send> {
     let start = Instant::now();
     Box::new(move |p: Progress| {
         let total = p.total_s.max(1e-12);
         bar.set_position(((p.time_s / total) * 1000.0).clamp(0.0, 1000.0) as u64);
         let wall = start.elapsed().as_secs_f64().max(1e-9);
+        let (log, warning) = watch.as_mut().map_or((None, None), |w| w.report(&p));
+        if let Some(w) = warning {
+            bar.println(format!("warning: {w}"));
+        }
         bar.set_message(format!(
-            "{:.1}/{:.1} s simulated{} · {:.1}× real time",
+            "{:.1}/{:.1} s simulated{} · {:.1}× real time{}",
             p.time_s,
             p.total_s,
             if p.settling { " (settling)" } else { "" },
-            p.time_s / wall
+            p.time_s / wall,
+            log.map_or_else(String::new, |l| format!(" · {l}"))
         ));
     })
 }
 
 /// Progress as plain lines on standard error, at most one per `every_s` seconds of wall time
-/// (for a standard error that is not a terminal).
-fn progress_lines(every_s: f64) -> Box<dyn FnMut(Progress) + Send> {
+/// (for a standard error that is not a terminal), with the log's size and forecast; the disk
+/// warning goes out when it arises.
+fn progress_lines(every_s: f64, mut watch: Option<LogWatch>) -> Box<dyn FnMut(Progress) + Send> {
     let start = Instant::now();
     let throttle = progress::Throttle::new(Duration::from_secs_f64(every_s));
     Box::new(move |p: Progress| {
+        let (log, warning) = watch.as_mut().map_or((None, None), |w| w.report(&p));
+        if let Some(w) = warning {
+            eprintln!("warning: {w}");
+        }
         if throttle.ready() {
-            eprintln!("{}", progress::run_line(&p, start.elapsed().as_secs_f64()));
+            let line = progress::run_line(&p, start.elapsed().as_secs_f64());
+            match log {
+                Some(l) => eprintln!("{line}; {l}"),
+                None => eprintln!("{line}"),
+            }
         }
     })
 }
@@ -1010,6 +1077,39 @@ mod tests {
         assert_eq!(options(&["--no-log"]).threads, None);
         assert_eq!(options(&["--threads", "3"]).threads, Some(3));
         assert_eq!(options(&["--threads", "3", "--no-log"]).threads, Some(3));
+    }
+
+    /// The log watch reports the log's size (nothing before the file exists), its forecast
+    /// from 5 s of shaking on, and the disk warning once when the forecast is more than the
+    /// real free space of the disk (here, a shaking planned for 10^15 s).
+    #[cfg(unix)]
+    #[test]
+    fn the_log_watch_gives_the_size_the_forecast_and_the_disk_warning_once() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.mcap");
+        let mut w = LogWatch::new(&path);
+        let at = |time_s, total_s, settling| Progress {
+            time_s,
+            total_s,
+            settling,
+        };
+        assert_eq!(w.report(&at(1.0, 12.0, true)), (None, None));
+        std::fs::write(&path, vec![0u8; 1_000]).unwrap();
+        assert_eq!(
+            w.report(&at(2.0, 1e15, false)),
+            (Some("log 1.0 kB".into()), None)
+        );
+        std::fs::write(&path, vec![0u8; 2_000]).unwrap();
+        // 1,000 B in 5 s of shaking, 200 B/s for 10^15 s more: 2·10^17 B.
+        let (line, warning) = w.report(&at(7.0, 1e15, false));
+        assert_eq!(
+            line.as_deref(),
+            Some("log 2.0 kB, about 200000000.00 GB at the end")
+        );
+        let warning = warning.expect("no disk holds 2·10^17 B");
+        assert!(warning.contains("but its disk has"), "{warning}");
+        assert_eq!(w.report(&at(8.0, 1e15, false)).1, None, "once only");
+        assert!(free_bytes(dir.path()).is_some_and(|b| b > 0));
     }
 
     /// More threads of parallel steps than cores is a warning naming the options, the

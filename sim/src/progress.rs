@@ -91,6 +91,90 @@ pub fn sweep_line(total: usize, done: usize, running: &[f64], elapsed_s: f64) ->
     )
 }
 
+/// A size in bytes as people read it, in decimal units: "950 B", "12.3 kB", "462.7 MB",
+/// "17.76 GB".
+pub fn human_bytes(b: u64) -> String {
+    let x = b as f64;
+    match b {
+        0..=999 => format!("{b} B"),
+        1_000..=999_999 => format!("{:.1} kB", x / 1e3),
+        1_000_000..=999_999_999 => format!("{:.1} MB", x / 1e6),
+        _ => format!("{:.2} GB", x / 1e9),
+    }
+}
+
+/// Simulated shaking time (s) after which [`LogForecast`] forecasts the log's size **(ours)**:
+/// long enough for the drive's ramp-up (signal3's is 1 s) and a few shaking periods.
+pub const FORECAST_AFTER_S: f64 = 5.0;
+
+/// The size a log will have at the end of its run, forecast from its growth since the shaking
+/// started (settling writes at another rate), and a warning when the disk it is on has less
+/// room than the rest of it needs. The log's bytes grow about in proportion to the simulated
+/// time of shaking (one message per contact event, and states at a fixed rate).
+#[derive(Debug, Default)]
+pub struct LogForecast {
+    /// Simulated time (s) and log size (B) at the first report of the shaking.
+    start: Option<(f64, u64)>,
+    /// Whether the disk warning was given (it is given once).
+    warned: bool,
+}
+
+impl LogForecast {
+    /// A forecast before any report.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Take the report `p` with the log at `written` bytes. Returns the forecast size at the
+    /// end (B) once the shaking has gone on for [`FORECAST_AFTER_S`] of simulated time: the
+    /// bytes so far plus the rate since the shaking started times the simulated time left.
+    pub fn update(&mut self, p: &Progress, written: u64) -> Option<u64> {
+        if p.settling {
+            return None;
+        }
+        let &mut (t0, b0) = self.start.get_or_insert((p.time_s, written));
+        let shaken = p.time_s - t0;
+        if shaken < FORECAST_AFTER_S {
+            return None;
+        }
+        let rate = written.saturating_sub(b0) as f64 / shaken;
+        let left = (p.total_s - p.time_s).max(0.0);
+        Some(written.saturating_add((rate * left).round() as u64))
+    }
+
+    /// The warning, given once, when the forecast `expected` size needs more than the `free`
+    /// bytes left on the log's disk beyond the `written` ones.
+    pub fn disk_warning(&mut self, expected: u64, written: u64, free: u64) -> Option<String> {
+        let more = expected.saturating_sub(written);
+        if self.warned || more <= free {
+            return None;
+        }
+        self.warned = true;
+        Some(format!(
+            "at its rate so far the log will be about {} at the end, {} more than now, but its \
+             disk has {} free: the run will stop with an error when the disk is full (the log \
+             stays readable up to there). Free some space, or stop the run and write a smaller \
+             log (--log-format v2 --zstd-level 1, --no-viewer) or to another disk (--out)",
+            human_bytes(expected),
+            human_bytes(more),
+            human_bytes(free)
+        ))
+    }
+}
+
+/// The log's part of a progress line: "log 1.20 GB, about 17.76 GB at the end" (without a
+/// forecast: "log 1.20 GB").
+pub fn log_part(written: u64, expected: Option<u64>) -> String {
+    match expected {
+        Some(e) => format!(
+            "log {}, about {} at the end",
+            human_bytes(written),
+            human_bytes(e)
+        ),
+        None => format!("log {}", human_bytes(written)),
+    }
+}
+
 /// Lets a line through at most once per interval of wall time (the first one after the first
 /// interval); an interval of zero lets every line through.
 #[derive(Debug)]
@@ -218,6 +302,56 @@ mod tests {
         assert_eq!(human_duration(7380.0), "2 h 03 min");
         assert_eq!(human_duration(f64::NAN), "?");
         assert_eq!(human_duration(-1.0), "?");
+    }
+
+    #[test]
+    fn sizes_read_in_decimal_units() {
+        assert_eq!(human_bytes(0), "0 B");
+        assert_eq!(human_bytes(999), "999 B");
+        assert_eq!(human_bytes(1_000), "1.0 kB");
+        assert_eq!(human_bytes(47_443_914), "47.4 MB");
+        assert_eq!(human_bytes(999_949_999), "999.9 MB");
+        assert_eq!(human_bytes(17_764_967_557), "17.76 GB");
+    }
+
+    /// A log that grows by 2 MB per simulated second of shaking, after 30 MB of settling, is
+    /// forecast at 30 MB + 2 MB/s × 600 s = 1,230 MB for 600 s of shaking, from 5 s of shaking
+    /// on, whatever it wrote while settling; the disk warning comes once, when the rest does
+    /// not fit.
+    #[test]
+    fn the_log_forecast_follows_the_rate_of_the_shaking() {
+        let mut f = LogForecast::new();
+        let mb = 1_000_000u64;
+        assert_eq!(f.update(&at(1.0, 612.0, true), 20 * mb), None);
+        // Settling ends at 12 s with 30 MB; the shaking goes on to 612 s.
+        let size = |t: f64| 30 * mb + ((t - 12.0) * 2e6) as u64;
+        assert_eq!(f.update(&at(12.0, 612.0, false), size(12.0)), None);
+        assert_eq!(f.update(&at(16.0, 612.0, false), size(16.0)), None);
+        for t in [17.0, 100.0, 611.0, 612.0] {
+            assert_eq!(
+                f.update(&at(t, 612.0, false), size(t)),
+                Some(1_230 * mb),
+                "t = {t}"
+            );
+        }
+        // Past the planned end (an interrupted or longer run), nothing more is expected.
+        assert_eq!(f.update(&at(700.0, 612.0, false), 5 * mb), Some(5 * mb));
+        assert_eq!(f.disk_warning(1_230 * mb, 230 * mb, 1_000 * mb), None);
+        let w = f
+            .disk_warning(1_230 * mb, 230 * mb, 999 * mb)
+            .expect("1,000 MB in 999 MB");
+        assert!(w.starts_with("at its rate so far the log will be about 1.23 GB at the end, 1.00 GB more than now, but its disk has 999.0 MB free"), "{w}");
+        assert!(w.contains("--log-format v2"), "{w}");
+        assert_eq!(f.disk_warning(1_230 * mb, 230 * mb, 0), None, "once only");
+    }
+
+    #[test]
+    fn the_log_part_of_a_line_gives_the_size_and_the_forecast() {
+        assert_eq!(log_part(1_200_000_000, None), "log 1.20 GB");
+        assert_eq!(
+            log_part(1_200_000_000, Some(17_764_967_557)),
+            "log 1.20 GB, about 17.76 GB at the end"
+        );
     }
 
     #[test]

@@ -572,6 +572,75 @@ fn progress_lines_where_standard_error_is_not_a_terminal() {
     );
 }
 
+/// A size as the progress lines print it ("950 B", "12.3 kB", "31.2 MB", "1.20 GB"), in bytes.
+fn size_of(text: &str) -> f64 {
+    let (x, unit) = text.trim().split_once(' ').unwrap();
+    let scale = match unit {
+        "B" => 1.0,
+        "kB" => 1e3,
+        "MB" => 1e6,
+        "GB" => 1e9,
+        _ => panic!("unit of {text:?}"),
+    };
+    x.parse::<f64>().unwrap() * scale
+}
+
+/// With a log, each progress line ends with the log's size so far, and from 5 s of shaking on
+/// with a forecast of its size at the end; the sizes grow, the last one is at most the final
+/// file's size, and the last forecast is within 10 % of it (the file lags the writer by up to
+/// a chunk, 1 MiB before compression, about 4 % of this 20-s log).
+#[test]
+fn progress_lines_give_the_log_size_and_its_forecast() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "--preset",
+        "signal3",
+        "--duration-s",
+        "20",
+        "--out",
+        "s3.mcap",
+        "--progress-every-s",
+        "0",
+    ];
+    let o = run_in(dir.path(), &args);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let e = stderr(&o);
+    let file = std::fs::metadata(dir.path().join("s3.mcap")).unwrap().len() as f64;
+    // Per line: simulated time, settling or not, the log's size and its forecast.
+    let logs: Vec<(f64, bool, f64, Option<f64>)> = e
+        .lines()
+        .filter_map(|l| l.strip_prefix("progress: "))
+        .map(|l| {
+            let t = l.split_once(" of ").unwrap().0.parse().unwrap();
+            let log = l.split_once("; log ").unwrap_or_else(|| panic!("{l}")).1;
+            let (now, end) = match log.split_once(", about ") {
+                Some((now, end)) => (now, end.strip_suffix(" at the end").map(size_of)),
+                None => (log, None),
+            };
+            (t, l.contains(", settling ("), size_of(now), end)
+        })
+        .collect();
+    assert!(logs.len() >= 20, "{e}");
+    assert!(logs.windows(2).all(|w| w[0].2 <= w[1].2), "{e}");
+    // A forecast from 5 s after the first report of the shaking on, none before.
+    let shaking = logs.iter().find(|l| !l.1).unwrap().0;
+    for &(t, settling, _, forecast) in &logs {
+        assert_eq!(
+            forecast.is_some(),
+            !settling && t - shaking >= 5.0,
+            "t = {t}: {e}"
+        );
+    }
+    let &(_, _, last, forecast) = logs.last().unwrap();
+    assert!(last <= file, "{last} > {file}: {e}");
+    let forecast = forecast.unwrap();
+    assert!(
+        (forecast - file).abs() <= 0.1 * file,
+        "{forecast} against {file}: {e}"
+    );
+    assert!(!e.contains("warning: at its rate"), "{e}");
+}
+
 /// More threads of the parallel step than cores is a warning (the step's threads would wait
 /// for each other; see BENCHMARKS.md (d) Session 24), for `run --threads` and for a sweep's
 /// `--jobs × --threads-per-run`, and not when the threads fit the cores or `--quiet` is given.
