@@ -568,10 +568,15 @@ fn cmd_run(args: RunArgs) -> Result<u8, Failure> {
     register_signals(&interrupt).map_err(runtime)?;
 
     let bar = progress_bar(&args);
-    let watch = (!args.no_log).then(|| LogWatch::new(&out));
+    // The log is looked at once a second at most, and at each line when lines are asked for
+    // more often (`--progress-every-s 0`: at every report).
+    let watch = |every: Duration| (!args.no_log).then(|| LogWatch::new(&out, every));
     let progress = match &bar {
-        Some(b) => Some(progress_callback(b.clone(), watch)),
-        None if !args.quiet => Some(progress_lines(args.progress_every_s, watch)),
+        Some(b) => Some(progress_callback(b.clone(), watch(LOG_WATCH_EVERY))),
+        None if !args.quiet => {
+            let every = Duration::from_secs_f64(args.progress_every_s).min(LOG_WATCH_EVERY);
+            Some(progress_lines(args.progress_every_s, watch(every)))
+        }
         None => None,
     };
     let mut control = RunControl {
@@ -705,25 +710,47 @@ fn free_bytes(path: &Path) -> Option<u64> {
     }
 }
 
+/// How often the progress output looks at the log's size and its disk's free space, at most
+/// (ours): two system calls from the simulation thread, which may be slow on a network file
+/// system, while the progress reports come every 10,000 steps (31 ms of wall time on signal3).
+const LOG_WATCH_EVERY: Duration = Duration::from_secs(1);
+
 /// The log being written, as the progress output reports it: its size, the forecast of its
 /// size at the end, and a warning when its disk will not hold the rest
-/// ([`progress::LogForecast`]).
+/// ([`progress::LogForecast`]). It looks at the file at most once per `every` of wall time.
 struct LogWatch {
     path: PathBuf,
+    every: Duration,
     forecast: progress::LogForecast,
+    /// When it last looked, and the log's part of the line then.
+    last: Option<(Instant, Option<String>)>,
 }
 
 impl LogWatch {
-    fn new(path: &Path) -> Self {
+    fn new(path: &Path, every: Duration) -> Self {
         LogWatch {
             path: path.to_path_buf(),
+            every,
             forecast: progress::LogForecast::new(),
+            last: None,
         }
     }
 
     /// At report `p`: the log's part of the progress line ([`progress::log_part`]; `None` when
-    /// the log is not a regular file, e.g. a pipe), and the disk warning, once.
+    /// the log is not a regular file, e.g. a pipe), and the disk warning, once. Within `every`
+    /// of the last look, the part of then and no warning.
     fn report(&mut self, p: &Progress) -> (Option<String>, Option<String>) {
+        if let Some((at, part)) = &self.last {
+            if at.elapsed() < self.every {
+                return (part.clone(), None);
+            }
+        }
+        let (part, warning) = self.look(p);
+        self.last = Some((Instant::now(), part.clone()));
+        (part, warning)
+    }
+
+    fn look(&mut self, p: &Progress) -> (Option<String>, Option<String>) {
         let Some(written) = std::fs::metadata(&self.path)
             .ok()
             .filter(|m| m.is_file())
@@ -1087,7 +1114,7 @@ mod tests {
     fn the_log_watch_gives_the_size_the_forecast_and_the_disk_warning_once() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("x.mcap");
-        let mut w = LogWatch::new(&path);
+        let mut w = LogWatch::new(&path, Duration::ZERO);
         let at = |time_s, total_s, settling| Progress {
             time_s,
             total_s,
@@ -1110,6 +1137,12 @@ mod tests {
         assert!(warning.contains("but its disk has"), "{warning}");
         assert_eq!(w.report(&at(8.0, 1e15, false)).1, None, "once only");
         assert!(free_bytes(dir.path()).is_some_and(|b| b > 0));
+        // Within its interval it gives the part of its last look, without looking.
+        let mut slow = LogWatch::new(&path, Duration::from_secs(3600));
+        let first = slow.report(&at(1.0, 12.0, true));
+        assert_eq!(first, (Some("log 2.0 kB".into()), None));
+        std::fs::write(&path, vec![0u8; 3_000]).unwrap();
+        assert_eq!(slow.report(&at(2.0, 12.0, true)), first);
     }
 
     /// More threads of parallel steps than cores is a warning naming the options, the
