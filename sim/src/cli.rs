@@ -766,6 +766,52 @@ impl LogWatch {
     }
 }
 
+/// A sweep's logs, as its progress lines report them: their size in all, the forecast of it
+/// at the end ([`progress::sweep_log_forecast`]), and a warning, once, when their disk will
+/// not hold the rest. Looked at only when a line is printed (one `stat` per run).
+struct SweepLogs {
+    dir: PathBuf,
+    /// Plan index and log path of each run of the sweep.
+    files: std::collections::BTreeMap<usize, PathBuf>,
+    warned: AtomicBool,
+}
+
+impl SweepLogs {
+    fn new(plan: &sweep::Plan, indices: &[usize], dir: &Path) -> Self {
+        SweepLogs {
+            dir: dir.to_path_buf(),
+            files: indices
+                .iter()
+                .map(|&i| (i, dir.join(&plan.runs[i].file)))
+                .collect(),
+            warned: AtomicBool::new(false),
+        }
+    }
+
+    /// The logs' part of the line ([`progress::logs_part`]) and the disk warning, once.
+    fn report(&self, runs: &progress::SweepProgress) -> (String, Option<String>) {
+        let states: Vec<(progress::RunState, u64)> = runs
+            .states()
+            .into_iter()
+            .map(|(i, state)| {
+                let bytes = self
+                    .files
+                    .get(&i)
+                    .and_then(|f| std::fs::metadata(f).ok())
+                    .map_or(0, |m| m.len());
+                (state, bytes)
+            })
+            .collect();
+        let written = states.iter().map(|s| s.1).sum();
+        let expected = progress::sweep_log_forecast(&states);
+        let warning = expected
+            .zip(free_bytes(&self.dir))
+            .and_then(|(e, free)| progress::sweep_disk_warning(e, written, free))
+            .filter(|_| !self.warned.swap(true, std::sync::atomic::Ordering::Relaxed));
+        (progress::logs_part(written, expected), warning)
+    }
+}
+
 fn progress_callback(
     bar: ProgressBar,
     mut watch: Option<LogWatch>,
@@ -999,10 +1045,16 @@ fn cmd_batch(
     let hook = (!quiet).then(|| {
         let runs = runs.clone();
         let throttle = progress::Throttle::new(Duration::from_secs_f64(a.progress_every_s));
+        let logs = SweepLogs::new(&plan, &indices, &a.out_dir);
         sweep::ProgressHook(Arc::new(move |i: usize, p: Progress| {
             runs.update(i, &p);
             if throttle.ready() {
-                eprintln!("{}", runs.line(started.elapsed().as_secs_f64()));
+                let line = runs.line(started.elapsed().as_secs_f64());
+                let (part, warning) = logs.report(&runs);
+                if let Some(w) = warning {
+                    eprintln!("warning: {w}");
+                }
+                eprintln!("{line}; {part}");
             }
         }))
     });

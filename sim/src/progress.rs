@@ -162,17 +162,91 @@ impl LogForecast {
     }
 }
 
+/// The warning for a sweep whose logs are forecast at `expected` bytes in all, when that
+/// needs more than the `free` bytes left on their disk beyond the `written` ones (the caller
+/// gives it once).
+pub fn sweep_disk_warning(expected: u64, written: u64, free: u64) -> Option<String> {
+    let more = expected.saturating_sub(written);
+    (more > free).then(|| {
+        format!(
+            "at their rate so far the sweep's logs will be about {} in all, {} more than now, \
+             but their disk has {} free: the runs will fail one after the other when the disk \
+             is full (each log stays readable up to its last complete chunk). Free some space, \
+             or stop the sweep and write smaller logs (--log-format v2 --zstd-level 1, \
+             --no-viewer) or to another disk (--out-dir); its finished runs are kept, and \
+             --array-index runs the others one by one",
+            human_bytes(expected),
+            human_bytes(more),
+            human_bytes(free)
+        )
+    })
+}
+
 /// The log's part of a progress line: "log 1.20 GB, about 17.76 GB at the end" (without a
 /// forecast: "log 1.20 GB").
 pub fn log_part(written: u64, expected: Option<u64>) -> String {
+    size_part("log", written, expected)
+}
+
+/// A sweep line's part for its logs: "logs 1.20 GB, about 17.76 GB at the end".
+pub fn logs_part(written: u64, expected: Option<u64>) -> String {
+    size_part("logs", written, expected)
+}
+
+fn size_part(noun: &str, written: u64, expected: Option<u64>) -> String {
     match expected {
         Some(e) => format!(
-            "log {}, about {} at the end",
+            "{noun} {}, about {} at the end",
             human_bytes(written),
             human_bytes(e)
         ),
-        None => format!("log {}", human_bytes(written)),
+        None => format!("{noun} {}", human_bytes(written)),
     }
+}
+
+/// Where one run of a sweep is, for [`sweep_log_forecast`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RunState {
+    /// Not started.
+    NotStarted,
+    /// Running, at this fraction (0–1) of its planned simulated time.
+    Running(f64),
+    /// Ended, with or without success.
+    Ended,
+}
+
+/// Share of its planned simulated time a running run must have done before its log's size is
+/// extrapolated for [`sweep_log_forecast`] **(ours)**.
+pub const SWEEP_FORECAST_FROM: f64 = 0.05;
+/// Size a running run's log must have reached before it is extrapolated for
+/// [`sweep_log_forecast`] **(ours)**: the file grows a chunk at a time (chunks of 1 MiB before
+/// compression, `log::WriterOptions::chunk_size_bytes`), so a smaller one says little.
+pub const SWEEP_FORECAST_MIN_BYTES: u64 = 1_000_000;
+
+/// The total size of a sweep's logs at its end, forecast from each run's state and log size so
+/// far (B): an ended run's log as it is; a running run's size over its fraction done, once
+/// that is at least [`SWEEP_FORECAST_FROM`] and its log at least [`SWEEP_FORECAST_MIN_BYTES`];
+/// any other run at the mean of those. `None` until some run has ended or gone far enough. Rough when the runs differ
+/// much (the fraction counts the settling, whose logs grow at another rate).
+pub fn sweep_log_forecast(runs: &[(RunState, u64)]) -> Option<u64> {
+    let known: Vec<f64> = runs
+        .iter()
+        .filter_map(|&(state, bytes)| match state {
+            RunState::Ended => Some(bytes as f64),
+            RunState::Running(f)
+                if f >= SWEEP_FORECAST_FROM && bytes >= SWEEP_FORECAST_MIN_BYTES =>
+            {
+                Some(bytes as f64 / f.min(1.0))
+            }
+            _ => None,
+        })
+        .collect();
+    if known.is_empty() {
+        return None;
+    }
+    let mean = known.iter().sum::<f64>() / known.len() as f64;
+    let unknown = runs.len() - known.len();
+    Some((known.iter().sum::<f64>() + mean * unknown as f64).round() as u64)
 }
 
 /// Lets a line through at most once per interval of wall time (the first one after the first
@@ -259,6 +333,22 @@ impl SweepProgress {
                 self.ended.fetch_add(1, Ordering::Relaxed);
             }
         }
+    }
+
+    /// Each run's plan index and state, in plan order.
+    pub fn states(&self) -> Vec<(usize, RunState)> {
+        self.indices
+            .iter()
+            .zip(&self.runs)
+            .map(|(&i, r)| {
+                let state = match r.load(Ordering::Relaxed) {
+                    NOT_STARTED => RunState::NotStarted,
+                    ENDED => RunState::Ended,
+                    b => RunState::Running(f64::from_bits(b)),
+                };
+                (i, state)
+            })
+            .collect()
     }
 
     /// [`sweep_line`] of the present state after `elapsed_s` of wall time (the runs in
@@ -421,6 +511,50 @@ mod tests {
             "{}",
             s.line(1.0)
         );
+    }
+
+    /// Four runs: one ended at 300 MB, one at 40 % with 120 MB (300 MB at the end), one at
+    /// 2 % (too early to count) and one not started: 300 + 300 + 2 × 300 = 1,200 MB.
+    #[test]
+    fn a_sweep_log_forecast_extrapolates_the_runs_far_enough_and_averages_the_rest() {
+        use RunState::*;
+        let mb = 1_000_000u64;
+        let runs = [
+            (Ended, 300 * mb),
+            (Running(0.4), 120 * mb),
+            (Running(0.02), 9 * mb),
+            (NotStarted, 0),
+        ];
+        assert_eq!(sweep_log_forecast(&runs), Some(1_200 * mb));
+        // With a second ended run of 500 MB instead of the early one: mean 366.7 MB for the
+        // one not started.
+        let runs = [
+            (Ended, 300 * mb),
+            (Running(0.4), 120 * mb),
+            (Ended, 500 * mb),
+            (NotStarted, 0),
+        ];
+        assert_eq!(sweep_log_forecast(&runs), Some(1_466_666_667));
+        assert_eq!(
+            sweep_log_forecast(&[(Running(0.01), mb), (NotStarted, 0)]),
+            None
+        );
+        assert_eq!(sweep_log_forecast(&[]), None);
+        // A log below one chunk says nothing yet: it counts at the mean of the others.
+        let small = [(Ended, 300 * mb), (Running(0.5), 999_999)];
+        assert_eq!(sweep_log_forecast(&small), Some(600 * mb));
+        assert_eq!(
+            logs_part(2 * mb, Some(1_200 * mb)),
+            "logs 2.0 MB, about 1.20 GB at the end"
+        );
+        assert_eq!(sweep_disk_warning(1_200 * mb, 200 * mb, 1_000 * mb), None);
+        let w = sweep_disk_warning(1_200 * mb, 200 * mb, 999 * mb).expect("1 GB in 999 MB");
+        assert!(w.starts_with("at their rate so far the sweep's logs will be about 1.20 GB in all, 1.00 GB more than now, but their disk has 999.0 MB free"), "{w}");
+        let s = SweepProgress::new(&[4, 2]);
+        s.update(4, &at(30.0, 120.0, false));
+        assert_eq!(s.states(), vec![(2, NotStarted), (4, Running(0.25))]);
+        s.end(2);
+        assert_eq!(s.states(), vec![(2, Ended), (4, Running(0.25))]);
     }
 
     #[test]

@@ -564,6 +564,44 @@ fn a_sweep_reports_its_progress() {
             .all(|&s| s > 50.0 && s <= 100.0),
         "{e}"
     );
+    // Each line ends with the logs' size so far; once the first run has ended, with a
+    // forecast of their size at the end, at least the size so far, and the last one within
+    // 25 % of the two logs' sizes (the runs differ only by their seed).
+    let sizes = |l: &str| -> (f64, Option<f64>) {
+        let part = l.split_once("; logs ").unwrap_or_else(|| panic!("{l}")).1;
+        let bytes = |t: &str| -> f64 {
+            let (x, unit) = t.split_once(' ').unwrap();
+            let scale = match unit {
+                "B" => 1.0,
+                "kB" => 1e3,
+                "MB" => 1e6,
+                "GB" => 1e9,
+                _ => panic!("unit of {t:?}"),
+            };
+            x.parse::<f64>().unwrap() * scale
+        };
+        match part.split_once(", about ") {
+            Some((now, end)) => (
+                bytes(now),
+                Some(bytes(end.strip_suffix(" at the end").unwrap())),
+            ),
+            None => (bytes(part), None),
+        }
+    };
+    let total: f64 = ["tiny__baseline__seed1.mcap", "tiny__baseline__seed2.mcap"]
+        .iter()
+        .map(|f| std::fs::metadata(d.join("runs").join(f)).unwrap().len() as f64)
+        .sum();
+    for l in &after {
+        let (now, end) = sizes(l);
+        let end = end.unwrap_or_else(|| panic!("no forecast after a run ended: {e}"));
+        assert!(end >= now && now <= total, "{l}");
+    }
+    let last = sizes(after.last().unwrap()).1.unwrap();
+    assert!(
+        (last - total).abs() <= 0.25 * total,
+        "{last} against {total}: {e}"
+    );
     let out = run_in(d, &[&args[..], &["quiet", "--quiet"]].concat());
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     assert_eq!(stderr(&out), "");
