@@ -1,6 +1,8 @@
 //! The `fruitdem-sim` binary: exit codes, messages, no output on invalid input, overwrite
 //! refusal, `validate`, `preset list/write`, and short runs that produce a log.
 use std::path::Path;
+
+mod common;
 use std::process::{Command, Output};
 
 fn bin() -> Command {
@@ -572,19 +574,6 @@ fn progress_lines_where_standard_error_is_not_a_terminal() {
     );
 }
 
-/// A size as the progress lines print it ("950 B", "12.3 kB", "31.2 MB", "1.20 GB"), in bytes.
-fn size_of(text: &str) -> f64 {
-    let (x, unit) = text.trim().split_once(' ').unwrap();
-    let scale = match unit {
-        "B" => 1.0,
-        "kB" => 1e3,
-        "MB" => 1e6,
-        "GB" => 1e9,
-        _ => panic!("unit of {text:?}"),
-    };
-    x.parse::<f64>().unwrap() * scale
-}
-
 /// With a log, each progress line ends with the log's size so far, and from 5 s of shaking on
 /// with a forecast of its size at the end; the sizes grow, the last one is at most the final
 /// file's size, and the last forecast is within 10 % of it (the file lags the writer by up to
@@ -614,10 +603,18 @@ fn progress_lines_give_the_log_size_and_its_forecast() {
             let t = l.split_once(" of ").unwrap().0.parse().unwrap();
             let log = l.split_once("; log ").unwrap_or_else(|| panic!("{l}")).1;
             let (now, end) = match log.split_once(", about ") {
-                Some((now, end)) => (now, end.strip_suffix(" at the end").map(size_of)),
+                Some((now, end)) => (
+                    now,
+                    end.strip_suffix(" at the end").map(common::printed_bytes),
+                ),
                 None => (log, None),
             };
-            (t, l.contains(", settling ("), size_of(now), end)
+            (
+                t,
+                l.contains(", settling ("),
+                common::printed_bytes(now),
+                end,
+            )
         })
         .collect();
     assert!(logs.len() >= 20, "{e}");

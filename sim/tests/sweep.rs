@@ -5,6 +5,9 @@ use fruitdem_sim::sweep::{self, Override};
 use std::path::Path;
 use std::process::{Command, Output};
 
+mod common;
+use common::printed_bytes;
+
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_fruitdem-sim"))
 }
@@ -569,23 +572,12 @@ fn a_sweep_reports_its_progress() {
     // 25 % of the two logs' sizes (the runs differ only by their seed).
     let sizes = |l: &str| -> (f64, Option<f64>) {
         let part = l.split_once("; logs ").unwrap_or_else(|| panic!("{l}")).1;
-        let bytes = |t: &str| -> f64 {
-            let (x, unit) = t.split_once(' ').unwrap();
-            let scale = match unit {
-                "B" => 1.0,
-                "kB" => 1e3,
-                "MB" => 1e6,
-                "GB" => 1e9,
-                _ => panic!("unit of {t:?}"),
-            };
-            x.parse::<f64>().unwrap() * scale
-        };
         match part.split_once(", about ") {
             Some((now, end)) => (
-                bytes(now),
-                Some(bytes(end.strip_suffix(" at the end").unwrap())),
+                printed_bytes(now),
+                Some(printed_bytes(end.strip_suffix(" at the end").unwrap())),
             ),
-            None => (bytes(part), None),
+            None => (printed_bytes(part), None),
         }
     };
     let total: f64 = ["tiny__baseline__seed1.mcap", "tiny__baseline__seed2.mcap"]

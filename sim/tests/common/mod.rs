@@ -1,5 +1,6 @@
 //! Reference values shared by the physics test targets (`physics`, `events`, `options`),
-//! written out from physics.md independently of the simulator's code.
+//! written out from physics.md independently of the simulator's code; and a reader of the
+//! sizes the binary prints (`cli`, `sweep`).
 #![allow(dead_code)]
 use fruitdem_sim::scenario::{
     ApplesConfig, BoxConfig, ContactConfig, DriveConfig, ExplicitApple, Scenario, SettlingConfig,
@@ -95,4 +96,17 @@ pub fn scenario(apples: Vec<ExplicitApple>, dt: f64, duration: f64, g: f64) -> S
         },
         contact: ContactConfig::default(),
     }
+}
+
+/// A size as the progress lines print it ("950 B", "12.3 kB", "31.2 MB", "1.20 GB"), in bytes.
+pub fn printed_bytes(text: &str) -> f64 {
+    let (x, unit) = text.trim().split_once(' ').unwrap();
+    let scale = match unit {
+        "B" => 1.0,
+        "kB" => 1e3,
+        "MB" => 1e6,
+        "GB" => 1e9,
+        _ => panic!("unit of {text:?}"),
+    };
+    x.parse::<f64>().unwrap() * scale
 }
