@@ -173,8 +173,7 @@ pub fn sweep_disk_warning(expected: u64, written: u64, free: u64) -> Option<Stri
              but their disk has {} free: the runs will fail one after the other when the disk \
              is full (each log stays readable up to its last complete chunk). Free some space, \
              or stop the sweep and write smaller logs (--log-format v2 --zstd-level 1, \
-             --no-viewer) or to another disk (--out-dir); its finished runs are kept, and \
-             --array-index runs the others one by one",
+             --no-viewer) or to another disk (--out-dir)",
             human_bytes(expected),
             human_bytes(more),
             human_bytes(free)
@@ -226,8 +225,9 @@ pub const SWEEP_FORECAST_MIN_BYTES: u64 = 1_000_000;
 /// The total size of a sweep's logs at its end, forecast from each run's state and log size so
 /// far (B): an ended run's log as it is; a running run's size over its fraction done, once
 /// that is at least [`SWEEP_FORECAST_FROM`] and its log at least [`SWEEP_FORECAST_MIN_BYTES`];
-/// any other run at the mean of those. `None` until some run has ended or gone far enough. Rough when the runs differ
-/// much (the fraction counts the settling, whose logs grow at another rate).
+/// any other run at the mean of those. `None` until some run has ended or gone far enough.
+/// Rough when the runs differ much, and early in a run (its fraction counts the settling,
+/// whose log grows at another rate).
 pub fn sweep_log_forecast(runs: &[(RunState, u64)]) -> Option<u64> {
     let known: Vec<f64> = runs
         .iter()
