@@ -132,8 +132,8 @@ struct BatchArgs {
     #[command(flatten)]
     writer: WriterArgs,
     /// Print a line with the sweep's progress (runs done, the share of the simulated time,
-    /// the time left) at most every S seconds of wall time; 0 = at every run's every progress
-    /// report (10,000 steps).
+    /// the time left, the logs' size and its forecast at the end) at most every S seconds of
+    /// wall time; 0 = at every run's every progress report (10,000 steps).
     #[arg(long, value_name = "S", default_value_t = DEFAULT_PROGRESS_EVERY_S,
           allow_negative_numbers = true, value_parser = parse_progress_every)]
     progress_every_s: f64,
@@ -213,8 +213,9 @@ struct RunArgs {
     #[arg(long)]
     no_avx2: bool,
     /// Where standard error is not a terminal (a file, a pipe, a batch job's output), print a
-    /// progress line at most every S seconds of wall time; 0 = at every progress report
-    /// (10,000 steps). On a terminal a progress bar is drawn instead.
+    /// progress line (simulated time, speed, time left, the log's size and its forecast at the
+    /// end) at most every S seconds of wall time; 0 = at every progress report (10,000 steps).
+    /// On a terminal a progress bar is drawn instead.
     #[arg(long, value_name = "S", default_value_t = DEFAULT_PROGRESS_EVERY_S,
           allow_negative_numbers = true, value_parser = parse_progress_every)]
     progress_every_s: f64,
