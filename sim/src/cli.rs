@@ -1150,7 +1150,7 @@ mod tests {
         for (cores, threads) in [(0, 1), (1, 1), (2, 2), (3, 2), (4, 3), (8, 7), (64, 63)] {
             assert_eq!(log_threads(cores), threads, "{cores} cores");
         }
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let cores = cores();
         let expected = if cores == 2 { 2 } else { (cores - 1).max(1) };
         assert_eq!(options(&[]).threads, Some(expected));
         assert_eq!(options(&["--out", "x.mcap"]).threads, Some(expected));

@@ -145,10 +145,7 @@ impl LogForecast {
     /// The warning, given once, when the forecast `expected` size needs more than the `free`
     /// bytes left on the log's disk beyond the `written` ones.
     pub fn disk_warning(&mut self, expected: u64, written: u64, free: u64) -> Option<String> {
-        let more = expected.saturating_sub(written);
-        if self.warned || more <= free {
-            return None;
-        }
+        let more = shortfall(expected, written, free).filter(|_| !self.warned)?;
         self.warned = true;
         Some(format!(
             "at its rate so far the log will be about {} at the end, {} more than now, but its \
@@ -162,12 +159,18 @@ impl LogForecast {
     }
 }
 
+/// The bytes still to come when a log (or a sweep's logs) forecast at `expected` bytes, now at
+/// `written`, needs more than the `free` bytes of its disk; `None` when the rest fits.
+fn shortfall(expected: u64, written: u64, free: u64) -> Option<u64> {
+    let more = expected.saturating_sub(written);
+    (more > free).then_some(more)
+}
+
 /// The warning for a sweep whose logs are forecast at `expected` bytes in all, when that
 /// needs more than the `free` bytes left on their disk beyond the `written` ones (the caller
 /// gives it once).
 pub fn sweep_disk_warning(expected: u64, written: u64, free: u64) -> Option<String> {
-    let more = expected.saturating_sub(written);
-    (more > free).then(|| {
+    shortfall(expected, written, free).map(|more| {
         format!(
             "at their rate so far the sweep's logs will be about {} in all, {} more than now, \
              but their disk has {} free: the runs will fail one after the other when the disk \
