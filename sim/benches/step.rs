@@ -83,6 +83,7 @@ fn scenario(count: u32, duration_s: f64) -> Scenario {
                 numbering: Numbering::Auto,
             }),
             explicit: vec![],
+            reorder_every_s: None,
         },
         contact: ContactConfig::default(),
     }

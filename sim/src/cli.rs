@@ -888,8 +888,8 @@ fn print_summary(
     }
     let _ = writeln!(
         e,
-        "contacts      {} begun, {} peaks; {} neighbour-list rebuilds",
-        r.contacts, r.peaks, r.neighbour_rebuilds
+        "contacts      {} begun, {} peaks; {} neighbour-list rebuilds, {} renumberings",
+        r.contacts, r.peaks, r.neighbour_rebuilds, r.reorders
     );
     let _ = writeln!(
         e,

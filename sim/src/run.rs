@@ -102,6 +102,9 @@ pub struct RunReport {
     pub open_contacts: u64,
     /// Neighbour-list rebuilds.
     pub neighbour_rebuilds: u64,
+    /// Renumberings of the apples among the step's indices that changed their order
+    /// ([`crate::scenario::ApplesConfig::reorder_every_s`]).
+    pub reorders: u64,
 }
 
 /// Why a run stopped early.
@@ -275,7 +278,9 @@ pub fn physics_summary(s: &Scenario) -> String {
 fn states(world: &World) -> LogMessage {
     let mut positions = Vec::with_capacity(3 * world.len());
     let mut orientations = Vec::with_capacity(4 * world.len());
-    for i in 0..world.len() {
+    // In the order of the ids, whatever the step's order (World::ids).
+    for id in 0..world.len() as u32 {
+        let i = world.index_of(id);
         let p = world.pos[i];
         let q = world.quat[i];
         positions.extend_from_slice(&[p.x as f32, p.y as f32, p.z as f32]);
@@ -349,12 +354,15 @@ pub fn run_with_options(
         dt_s: dt,
         shaking_start_s: if settle { -1.0 } else { 0.0 },
         shaking_duration_s: scenario.time.duration_s,
-        apples: (0..world.len())
-            .map(|i| v1::Apple {
-                id: i as u32,
-                radius_m: world.radius[i],
-                mass_kg: world.mass[i],
-                moment_of_inertia_kg_m2: world.inertia[i],
+        apples: (0..world.len() as u32)
+            .map(|id| {
+                let i = world.index_of(id);
+                v1::Apple {
+                    id,
+                    radius_m: world.radius[i],
+                    mass_kg: world.mass[i],
+                    moment_of_inertia_kg_m2: world.inertia[i],
+                }
             })
             .collect(),
         r#box: Some(v1::BoxGeometry {
@@ -459,6 +467,7 @@ pub fn run_with_options(
     report.shaking_start_s = shaking_start;
     report.interrupted = interrupted;
     report.neighbour_rebuilds = world.rebuilds;
+    report.reorders = world.reorders;
     sink.send(LogMessage::Summary(v1::RunSummary {
         end_time_s: world.time_s,
         steps: world.steps,

@@ -51,6 +51,7 @@ fn scenario(apples: Vec<ExplicitApple>, dt: f64, duration: f64) -> Scenario {
             density_kg_per_m3: 800.0,
             random: None,
             explicit: apples,
+            reorder_every_s: None,
         },
         contact: ContactConfig::default(),
     }

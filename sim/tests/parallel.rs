@@ -53,6 +53,7 @@ fn scenario_numbered(numbering: Numbering) -> Scenario {
                 numbering,
             }),
             explicit: vec![],
+            reorder_every_s: None,
         },
         contact: ContactConfig::default(),
     }
@@ -132,11 +133,18 @@ fn first_difference(a: &[Vec<u8>], b: &[Vec<u8>]) -> Option<usize> {
 }
 
 /// Both numberings of the fill: with `columns` the chunks are vertical slabs, whose
-/// cross-chunk pairs and inbound apples differ from those of the horizontal slabs of `layers`.
+/// cross-chunk pairs and inbound apples differ from those of the horizontal slabs of `layers`;
+/// and `layers` renumbered by the step every 50 ms (`apples.reorder_every_s`), which moves the
+/// open contacts between the chunks and flips pairs at its renumberings.
 #[test]
 fn same_bytes_for_one_two_and_three_threads_and_the_serial_pass() {
-    for numbering in [Numbering::Layers, Numbering::Columns] {
-        let s = scenario_numbered(numbering);
+    for (numbering, reorder) in [
+        (Numbering::Layers, None),
+        (Numbering::Columns, None),
+        (Numbering::Layers, Some(0.05)),
+    ] {
+        let mut s = scenario_numbered(numbering);
+        s.apples.reorder_every_s = reorder;
         let serial = run_bytes(&s, serial_options());
         // The run must exercise contacts, or the comparison proves nothing.
         let (begins, peaks, ends) = serial.iter().fold((0, 0, 0), |(b, p, e), m| match m[0] {
@@ -160,6 +168,11 @@ fn same_bytes_for_one_two_and_three_threads_and_the_serial_pass() {
         // A pool owned by the run (RunOptions::threads) gives the same bytes too.
         let own = run_bytes(&s, parallel_options(2));
         assert_eq!(first_difference(&serial, &own), None, "{numbering:?}");
+        // The renumbered run must have been renumbered (and differ from the plain one).
+        if reorder.is_some() {
+            let plain = run_bytes(&scenario_numbered(numbering), serial_options());
+            assert_ne!(first_difference(&serial, &plain), None, "never renumbered");
+        }
     }
 }
 
@@ -168,23 +181,28 @@ fn same_bytes_for_one_two_and_three_threads_and_the_serial_pass() {
 /// (`FULL = true` in `physics::world`): the parallel chunks must give the serial bytes with it
 /// too. Mutation check (2026-12-16): dropping the rolling torque from the parallel laws' wall
 /// terms makes it fail.
+/// With the step's renumbering too, which flips the rolling springs of pairs.
 #[test]
 fn same_bytes_for_threads_with_the_full_contact_law() {
-    let mut s = scenario();
-    s.contact.normal_model = NormalModel::ThorntonPlastic;
-    s.contact.rolling_resistance = 0.05;
-    s.contact.rolling_model = RollingModel::Epsd;
-    s.contact.twisting_resistance = 0.05;
-    let serial = run_bytes(&s, serial_options());
-    let ends = serial.iter().filter(|m| m[0] == 4).count();
-    assert!(ends > 100, "too few contacts ended: {ends}");
-    for threads in [2usize, 3] {
-        let par = run_bytes(&s, parallel_options(threads));
-        assert_eq!(
-            first_difference(&serial, &par),
-            None,
-            "{threads} threads differ from the serial pass with the full contact law"
-        );
+    for reorder in [None, Some(0.05)] {
+        let mut s = scenario();
+        s.contact.normal_model = NormalModel::ThorntonPlastic;
+        s.contact.rolling_resistance = 0.05;
+        s.contact.rolling_model = RollingModel::Epsd;
+        s.contact.twisting_resistance = 0.05;
+        s.apples.reorder_every_s = reorder;
+        let serial = run_bytes(&s, serial_options());
+        let ends = serial.iter().filter(|m| m[0] == 4).count();
+        assert!(ends > 100, "too few contacts ended: {ends}");
+        for threads in [2usize, 3] {
+            let par = run_bytes(&s, parallel_options(threads));
+            assert_eq!(
+                first_difference(&serial, &par),
+                None,
+                "{threads} threads differ from the serial pass with the full contact law \
+                 (renumbering {reorder:?})"
+            );
+        }
     }
 }
 
@@ -373,7 +391,9 @@ fn avx2_kick_of_fast_spinning_apples_gives_the_bits_of_the_baseline() {
 /// messages, the apples' state and the open contacts must stay bit-identical.
 #[test]
 fn switching_the_thread_count_mid_run_changes_nothing() {
-    let s = scenario();
+    let mut s = scenario();
+    // Renumbered by the step every 50 ms, across the switches too.
+    s.apples.reorder_every_s = Some(0.05);
     let apples = initial_apples(&s).unwrap();
     let mut serial = World::new(&s, &apples);
     serial.parallel_min_apples = usize::MAX;
@@ -425,6 +445,9 @@ fn switching_the_thread_count_mid_run_changes_nothing() {
     assert_eq!(serial.torque, switched.torque);
     assert_eq!(serial.kinetic_energy_j(), switched.kinetic_energy_j());
     assert_eq!(serial.contacts(), switched.contacts());
+    assert_eq!(serial.ids(), switched.ids());
+    assert!(serial.reorders >= 3, "renumbered {} times", serial.reorders);
+    assert_eq!(serial.reorders, switched.reorders);
 }
 
 /// Everything two worlds must agree on after the same steps.

@@ -166,6 +166,39 @@ fn commented_toml_round_trips_and_comments_every_key() {
         ramp_up_s: 0.5,
     };
     assert_eq!(parse_str(&commented_toml(&s), None).unwrap(), s);
+    // So is a renumbering period of one's own, or none (0), in both forms.
+    for period in [2.5, 0.0] {
+        let mut s = signal3();
+        s.apples.reorder_every_s = Some(period);
+        assert_eq!(parse_str(&commented_toml(&s), None).unwrap(), s);
+        assert_eq!(parse_str(&to_toml(&s), None).unwrap(), s);
+    }
+}
+
+/// The step's renumbering period: by default 5 s from 1,000 apples on and never below; 0 is
+/// never; a negative or non-finite period is an error naming the key.
+#[test]
+fn the_renumbering_period_defaults_by_count_and_bad_ones_are_named() {
+    let count = |n: u32| with(|s| fill(s).count = n).apples.reorder_period_s();
+    assert_eq!(count(999), None);
+    assert_eq!(count(1000), Some(5.0));
+    assert_eq!(
+        preset("bulk_bin").unwrap().apples.reorder_period_s(),
+        Some(5.0)
+    );
+    assert_eq!(signal3().apples.reorder_period_s(), None);
+    let own = |v: f64| with(|s| s.apples.reorder_every_s = Some(v));
+    assert_eq!(own(0.5).apples.reorder_period_s(), Some(0.5));
+    assert_eq!(own(0.0).apples.reorder_period_s(), None);
+    assert!(validate(&own(0.5)).is_ok());
+    assert!(validate(&own(0.0)).is_ok());
+    for bad in [-1.0, f64::NAN, f64::INFINITY] {
+        expect_invalid(&own(bad), "apples.reorder_every_s", "0 to never renumber");
+    }
+    // From a file: the key under [apples].
+    let text = format!("[apples]\nreorder_every_s = -2.0\n{MINIMAL}");
+    let s = parse_str(&text, None).unwrap();
+    expect_invalid(&s, "apples.reorder_every_s", "got -2");
 }
 
 /// Expect `validate` to fail on `key` with a message containing `needle`.
@@ -659,6 +692,9 @@ fn lattice(n: [usize; 3], key: impl Fn([usize; 3]) -> usize) -> Scenario {
             radius_m: 0.0378,
         })
         .collect();
+    // The step's renumbering off: with it (the default from 1,000 apples), the list's order
+    // lasts only until its first renumbering, and there is nothing to warn about.
+    s.apples.reorder_every_s = Some(0.0);
     s
 }
 
@@ -681,9 +717,9 @@ fn order_warning(s: &Scenario, needles: &[&str]) {
 }
 
 /// An explicit list of 1,000 apples or more whose halves part many neighbour pairs (a bed four
-/// apples deep listed layer by layer) is warned about, with the shares worked out by hand; the
-/// same apples sorted along the longer side, a deep bin in layer order, and a list below 1,000
-/// apples are not.
+/// apples deep listed layer by layer) is warned about when the step does not renumber it, with
+/// the shares worked out by hand; the same apples sorted along the longer side, a deep bin in
+/// layer order, a list below 1,000 apples and a list the step renumbers are not.
 #[test]
 fn explicit_lists_in_an_order_that_splits_badly_between_threads_are_warned_about() {
     let none = Vec::<String>::new();
@@ -700,6 +736,12 @@ fn explicit_lists_in_an_order_that_splits_badly_between_threads_are_warned_about
         "against 1.9 % for the same apples sorted by x",
     ];
     order_warning(&lattice([25, 12, 4], layers), &needles);
+    // With the step's renumbering (the default here, or a period of one's own): none.
+    for reorder in [None, Some(5.0)] {
+        let mut s = lattice([25, 12, 4], layers);
+        s.apples.reorder_every_s = reorder;
+        assert_eq!(order_warnings(&s), none, "renumbering {reorder:?}");
+    }
     let by_x = |[i, j, k]: [usize; 3]| i * 10_000 + layers([i, j, k]);
     assert_eq!(order_warnings(&lattice([25, 12, 4], by_x)), none);
     // The same bed turned by 90°: the longer side is y, and the advice follows it.

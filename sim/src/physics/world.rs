@@ -25,9 +25,9 @@
 //! neighbour-list rebuild to rebuild when the caller asks for several steps at once
 //! ([`World::step_many`]; one per step with [`World::step`]), each thread working on a
 //! contiguous chunk of apples with a spin barrier between the phases of each step: (1) half
-//! kick and drift of its apples; barrier (if any apple moved more than half the skin, the scope
-//! ends, the list is rebuilt (its rows in parallel) and a new scope goes on from the
-//! detection); (2) detection of its apples' contacts in walk order, with their Begin/End
+//! kick and drift of its apples; barrier (if any apple moved more than half the skin, or a
+//! renumbering is due ([`World::ids`]), the scope ends, the list is rebuilt (its rows in
+//! parallel) and a new scope goes on from the detection); (2) detection of its apples' contacts in walk order, with their Begin/End
 //! messages into a chunk buffer, and their contact laws (each contact's state lives in the slab
 //! of its first apple's chunk, so a thread touches only its own); barrier; (3) contact ids for
 //! the contacts begun (chunk after chunk, each in walk order), the force and torque sums of its
@@ -298,7 +298,7 @@ struct Front {
 /// The other body of a contact.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Body {
-    /// Another apple (index).
+    /// Another apple: its id in a [`Contact`] (the step's own index where the step builds one).
     Apple(u32),
     /// A wall.
     Wall(WallName),
@@ -344,7 +344,8 @@ fn wall_index(w: WallName) -> u64 {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C)]
 pub struct Contact {
-    /// Sort key: apple index in the high 32 bits, other (wall 0..5, apple 8+j) in the low bits.
+    /// Sort key: the apple's id in the high 32 bits, the other body's (wall 0..5, apple 8+id)
+    /// in the low bits.
     pub key: u64,
     /// Unique id within the run.
     pub id: u64,
@@ -362,12 +363,28 @@ pub struct Contact {
     pub plastic: PlasticState,
     /// EPSD rolling and twisting spring torques.
     pub rolling: RollingState,
-    /// The apple (first body).
+    /// The apple's id (the first body at onset; its messages name it first).
     pub apple: u32,
-    /// The other body.
+    /// The other body (an apple by its id).
     pub other: Body,
     /// Whether it began during settling.
     pub settling: bool,
+    /// Whether the step now takes `other` as the first body: a renumbering ([`World::reorder`])
+    /// gave `other` the lower index. The spring `xi` and the rolling torque are then those of
+    /// `other` against `apple` (both negated at the renumbering), and peak samples are turned
+    /// back to `apple`'s side when taken, so that the messages never change side.
+    pub flipped: bool,
+}
+
+impl Contact {
+    /// Make the other apple the first body (see [`Contact::flipped`]): the spring and the
+    /// rolling spring torque change sign; the twisting torque about the normal, which changes
+    /// sign too, keeps its value (negation is exact).
+    fn flip(&mut self) {
+        self.xi = -self.xi;
+        self.rolling.spring_torque = -self.rolling.spring_torque;
+        self.flipped = !self.flipped;
+    }
 }
 
 /// Fixed settings of the step (ours where marked).
@@ -419,7 +436,8 @@ pub struct World {
     pub body_acceleration_m_per_s2: V3,
     /// Materials per wall and restitution-derived damping, resolved once at construction.
     model: ContactModel,
-    /// Centres (m, world frame).
+    /// Centres (m, world frame). This and the other per-apple arrays are in the step's order:
+    /// entry k is the apple with id [`World::ids`]`()[k]`.
     pub pos: Vec<V3>,
     /// Velocities at the current time level (m/s).
     pub vel: Vec<V3>,
@@ -526,6 +544,22 @@ pub struct World {
     changes: Vec<Change>,
     /// The steps of [`World::step_many`] (parallel path).
     par_steps: Vec<ParStep>,
+    /// The id (the scenario's and the log's) of the apple at each of the step's indices: the
+    /// per-apple arrays of the world ([`World::pos`] and the others) are in the step's order,
+    /// which [`World::reorder`] changes. The identity until the first renumbering.
+    ids: Vec<u32>,
+    /// The step's index of each id (the inverse of `ids`).
+    index: Vec<u32>,
+    /// Renumbering period (simulated s), `None` for never
+    /// ([`crate::scenario::ApplesConfig::reorder_period_s`]).
+    reorder_every_s: Option<f64>,
+    /// The first step at or after this time rebuilds the neighbour list and renumbers
+    /// (infinite when `reorder_every_s` is `None`).
+    next_reorder_s: f64,
+    /// Width of the renumbering's columns (m): the largest diameter.
+    reorder_cell_m: f64,
+    /// Renumberings that changed the order so far.
+    pub reorders: u64,
 }
 
 /// The per-apple constants of the two half kicks, packed so that their loops read one array for
@@ -879,18 +913,31 @@ impl<K: At<Kin> + ?Sized, Q: At<Quat> + ?Sized> LawCtx<'_, K, Q> {
     fn peak(&self, c: &mut Contact, a: &Active, fn_: f64) -> bool {
         let now = self.time_s;
         let settling = self.settling;
-        c.peaks.update(self.hyst, fn_, || PeakSample {
-            force_n: fn_,
-            time_s: now,
-            overlap_m: a.delta,
-            normal: a.n,
-            q_apple: *self.quat.at(a.i as usize),
-            q_other: if a.j == NONE {
-                Quat::identity()
+        let flipped = c.flipped;
+        c.peaks.update(self.hyst, fn_, || {
+            let (qi, qj) = (
+                *self.quat.at(a.i as usize),
+                if a.j == NONE {
+                    Quat::identity()
+                } else {
+                    *self.quat.at(a.j as usize)
+                },
+            );
+            // Seen from the contact's `apple` (see [`Contact::flipped`]).
+            let (normal, q_apple, q_other) = if flipped {
+                (-a.n, qj, qi)
             } else {
-                *self.quat.at(a.j as usize)
-            },
-            settling,
+                (a.n, qi, qj)
+            };
+            PeakSample {
+                force_n: fn_,
+                time_s: now,
+                overlap_m: a.delta,
+                normal,
+                q_apple,
+                q_other,
+                settling,
+            }
         })
     }
 }
@@ -1171,6 +1218,14 @@ impl World {
             peak_at: Vec::new(),
             changes: Vec::new(),
             par_steps: Vec::new(),
+            ids: (0..n as u32).collect(),
+            index: (0..n as u32).collect(),
+            reorder_every_s: scenario.apples.reorder_period_s(),
+            // The first renumbering after one period: a fill is numbered by column already
+            // from the count where the default starts.
+            next_reorder_s: scenario.apples.reorder_period_s().unwrap_or(f64::INFINITY),
+            reorder_cell_m: 2.0 * r_max,
+            reorders: 0,
         };
         w.kin = (0..n)
             .map(|i| Kin {
@@ -1189,6 +1244,19 @@ impl World {
         self.pos.len()
     }
 
+    /// The id of the apple at each of the step's indices (the index of [`World::pos`] and the
+    /// other per-apple arrays): `ids()[k]` is the id of the apple whose position is `pos[k]`.
+    /// The identity until the step first renumbers the apples (see
+    /// [`crate::scenario::ApplesConfig::reorder_period_s`]).
+    pub fn ids(&self) -> &[u32] {
+        &self.ids
+    }
+
+    /// The step's index of the apple with id `id` (see [`World::ids`]).
+    pub fn index_of(&self, id: u32) -> usize {
+        self.index[id as usize] as usize
+    }
+
     /// Whether there are no apples.
     pub fn is_empty(&self) -> bool {
         self.pos.is_empty()
@@ -1199,7 +1267,9 @@ impl World {
         self.open
     }
 
-    /// Copies of the open contacts, in key order (apple, then walls, then other apples).
+    /// Copies of the open contacts, in the step's order: by the index of the first apple, then
+    /// its walls, then its other apples by index (the ids' key order until the step first
+    /// renumbers the apples, [`World::ids`]).
     pub fn contacts(&self) -> Vec<Contact> {
         let mut out = Vec::with_capacity(self.open);
         for i in 0..self.len() {
@@ -1401,7 +1471,7 @@ impl World {
         // Each of the four parts runs as baseline code or as its AVX2 clone; all are called
         // from here, out of line, so that the clones cannot be inlined into each other.
         let moved = avx2_or_base!(self.kick_drift / kick_drift_avx2(&kd));
-        if moved || self.need_rebuild {
+        if moved || self.need_rebuild || self.time_s >= self.next_reorder_s {
             self.rebuild_neighbours(None);
         }
         let res = self.contact_pass();
@@ -1482,6 +1552,7 @@ impl World {
                 !(is_finite(&self.vel[i]) && is_finite(&self.omega[i]) && is_finite(&self.pos[i]))
             });
             if let Some(bad) = bad {
+                let bad = self.ids[bad];
                 return Err(Instability {
                     what: format!("apple {bad} has a non-finite position or velocity"),
                 });
@@ -1494,6 +1565,10 @@ impl World {
     /// contacts over to the new list.
     #[allow(clippy::needless_range_loop)] // indices address parallel arrays while self mutates
     fn rebuild_neighbours(&mut self, pool: Option<(&rayon::ThreadPool, usize)>) {
+        if self.time_s >= self.next_reorder_s {
+            self.next_reorder_s = self.time_s + self.reorder_every_s.unwrap_or(f64::INFINITY);
+            self.reorder();
+        }
         std::mem::swap(&mut self.prev_start, &mut self.nlist.start);
         std::mem::swap(&mut self.prev_list, &mut self.nlist.list);
         std::mem::swap(&mut self.prev_slot, &mut self.pair_slot);
@@ -1544,6 +1619,149 @@ impl World {
         self.box_z_at_build = self.box_pose.z_m;
         self.need_rebuild = false;
         self.rebuilds += 1;
+    }
+
+    /// Renumber the apples among the step's indices by column across the box's longer
+    /// horizontal side: by the column of width [`World::reorder_cell_m`] along that side, then
+    /// across it, then by height (ties by the old index), as the column numbering of a random
+    /// fill does with its lattice. Run by the neighbour-list rebuild that the first step at or
+    /// after [`World::next_reorder_s`] forces, before the new list is built: every per-apple
+    /// array is permuted, every open contact moves to the chunk of its
+    /// new first apple, a pair whose apples change order is flipped ([`Contact::flip`]), and
+    /// the open pairs are left as a neighbour list in the new numbering (sorted rows), which
+    /// the rebuild then carries over to the new list as usual. The ids ([`World::ids`]), the
+    /// contacts' ids and their messages do not change.
+    ///
+    /// The order depends only on the positions, so every thread count renumbers alike.
+    fn reorder(&mut self) {
+        let n = self.len();
+        let cell = self.reorder_cell_m;
+        if n < 2 || cell.is_nan() || cell <= 0.0 {
+            return;
+        }
+        let (along, across, h_along, h_across) = if self.half_l >= self.half_w {
+            (0, 1, self.half_l, self.half_w)
+        } else {
+            (1, 0, self.half_w, self.half_l)
+        };
+        // A non-finite position gets column 0 (`as` saturates; NaN gives 0); the step reports
+        // it at the end of this step.
+        let column = |v: f64, h: f64| ((v + h) / cell).floor() as i64;
+        let mut keys: Vec<(i64, i64, f64, u32)> = (0..n)
+            .map(|k| {
+                let p = self.pos[k];
+                (
+                    column(p[along], h_along),
+                    column(p[across], h_across),
+                    p.z,
+                    k as u32,
+                )
+            })
+            .collect();
+        keys.sort_unstable_by(|a, b| {
+            (a.0, a.1)
+                .cmp(&(b.0, b.1))
+                .then(a.2.total_cmp(&b.2))
+                .then(a.3.cmp(&b.3))
+        });
+        if keys.iter().enumerate().all(|(k, key)| key.3 as usize == k) {
+            return;
+        }
+        let order: Vec<u32> = keys.iter().map(|key| key.3).collect();
+        let mut new_of = vec![0u32; n];
+        for (k, &old) in order.iter().enumerate() {
+            new_of[old as usize] = k as u32;
+        }
+        // The open contacts, by their new first apple.
+        let built = self.nlist.start.len() == n + 1;
+        let mut walls: Vec<(u32, usize, Contact)> = Vec::new();
+        let mut pairs: Vec<(u32, u32, Contact)> = Vec::new();
+        let mut ch = 0;
+        for i in 0..n {
+            while self.bounds[ch + 1] <= i {
+                ch += 1;
+            }
+            let slab = &self.chunks[ch].slab;
+            for w in 0..6 {
+                let sl = self.wall_slot[6 * i + w];
+                if sl != NONE {
+                    walls.push((new_of[i], w, slab[sl as usize]));
+                }
+            }
+            if built {
+                let (a, b) = (
+                    self.nlist.start[i] as usize,
+                    self.nlist.start[i + 1] as usize,
+                );
+                for k in a..b {
+                    let sl = self.pair_slot[k];
+                    if sl == NONE {
+                        continue;
+                    }
+                    let mut c = slab[sl as usize];
+                    let (ni, nj) = (new_of[i], new_of[self.nlist.list[k] as usize]);
+                    if ni < nj {
+                        pairs.push((ni, nj, c));
+                    } else {
+                        c.flip();
+                        pairs.push((nj, ni, c));
+                    }
+                }
+            }
+        }
+        fn permute<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            if v.len() == order.len() {
+                *v = order.iter().map(|&o| v[o as usize]).collect();
+            }
+        }
+        permute(&mut self.pos, &order);
+        permute(&mut self.vel, &order);
+        permute(&mut self.omega, &order);
+        permute(&mut self.quat, &order);
+        permute(&mut self.force, &order);
+        permute(&mut self.torque, &order);
+        permute(&mut self.radius, &order);
+        permute(&mut self.mass, &order);
+        permute(&mut self.inertia, &order);
+        permute(&mut self.inert, &order);
+        permute(&mut self.kin, &order);
+        permute(&mut self.pos_at_build, &order);
+        permute(&mut self.ke_of, &order);
+        permute(&mut self.wall_mask, &order);
+        permute(&mut self.ids, &order);
+        for (k, &id) in self.ids.iter().enumerate() {
+            self.index[id as usize] = k as u32;
+        }
+        // The contacts, stored again chunk by chunk in the new order (walls then pairs of
+        // each apple; the rebuild's compaction puts them in the laws' visiting order).
+        for c in self.chunks.iter_mut() {
+            c.slab.clear();
+            c.free.clear();
+        }
+        walls.sort_unstable_by_key(|&(i, w, _)| (i, w));
+        pairs.sort_unstable_by_key(|&(i, j, _)| (i, j));
+        self.wall_slot.fill(NONE);
+        for &(i, w, c) in &walls {
+            let ch = self.chunk_of(i as usize);
+            self.wall_slot[6 * i as usize + w] = self.chunks[ch].store(c);
+        }
+        self.nlist.start.clear();
+        self.nlist.list.clear();
+        self.pair_slot.clear();
+        if built {
+            let mut next = pairs.iter().peekable();
+            self.nlist.start.push(0);
+            for i in 0..n as u32 {
+                let ch = self.chunk_of(i as usize);
+                while let Some(&(_, j, c)) = next.next_if(|p| p.0 == i) {
+                    self.nlist.list.push(j);
+                    let sl = self.chunks[ch].store(c);
+                    self.pair_slot.push(sl);
+                }
+                self.nlist.start.push(self.nlist.list.len() as u32);
+            }
+        }
+        self.reorders += 1;
     }
 
     /// The planes n·x = offset of the walls (n into the box) at the current box pose, indexed
@@ -1818,11 +2036,29 @@ impl World {
         }
     }
 
-    fn new_contact(&mut self, i: usize, other: Body, key: u64, params: ContactParams) -> Contact {
+    /// A new contact of the apple at index `i` with `other` (an apple by its index).
+    fn new_contact(&mut self, i: usize, other: Body, params: ContactParams) -> Contact {
         let id = self.next_id;
         self.next_id += 1;
         self.contacts_begun += 1;
-        fresh_contact(i, other, key, id, params, self.time_s, self.settling)
+        let (apple, other) = (self.ids[i], self.id_body(other));
+        fresh_contact(
+            apple,
+            other,
+            contact_key(apple, other),
+            id,
+            params,
+            self.time_s,
+            self.settling,
+        )
+    }
+
+    /// `b` with an apple's index turned into its id.
+    fn id_body(&self, b: Body) -> Body {
+        match b {
+            Body::Apple(j) => Body::Apple(self.ids[j as usize]),
+            w => w,
+        }
     }
 
     /// End the serial pass's contact in slot `sl` (its End event emitted, the slot freed).
@@ -1882,8 +2118,7 @@ impl World {
             n,
             wall_v,
         );
-        let key = ((i as u64) << 32) | wall_index(w);
-        let c = self.new_contact(i, Body::Wall(w), key, params);
+        let c = self.new_contact(i, Body::Wall(w), params);
         self.events.push(begin_message(&c, v0, vcl));
         c
     }
@@ -1898,20 +2133,19 @@ impl World {
             (rj, self.mass[j], &self.kin[j], &self.quat[j]),
             n,
         );
-        let key = ((i as u64) << 32) | (8 + j as u64);
-        let c = self.new_contact(i, Body::Apple(j as u32), key, params);
+        let c = self.new_contact(i, Body::Apple(j as u32), params);
         self.events.push(begin_message(&c, v0, vcl));
         c
     }
 
     /// The instability of an excessive (or non-finite) overlap of contact `c` at `a`.
     fn overlap_error(&self, c: &Contact, a: &Active) -> Instability {
-        let i = a.i;
+        let i = self.ids[a.i as usize];
         let what = if a.j == NONE {
             let other = c.other;
             format!("apple {i} and wall {other:?}")
         } else {
-            let j = a.j;
+            let j = self.ids[a.j as usize];
             format!("apples {i} and {j}")
         };
         Instability {
@@ -1931,8 +2165,8 @@ impl World {
             end_messages(c, self.hyst, self.time_s, open_at_end, &mut self.events);
     }
 
-    /// End every open contact with `open_at_end = true` (end of the run), in key order.
-    /// Returns how many.
+    /// End every open contact with `open_at_end = true` (end of the run), in the order of
+    /// [`World::contacts`]. Returns how many.
     pub fn close_open_contacts(&mut self) -> u64 {
         let open = self.contacts();
         for c in &open {
@@ -2148,9 +2382,18 @@ fn detect_overlaps<P: At<V3> + ?Sized>(
     (na, nc)
 }
 
+/// [`Contact::key`] of a contact of apple `apple` (an id) with `other` (an apple by its id).
+fn contact_key(apple: u32, other: Body) -> u64 {
+    let low = match other {
+        Body::Wall(w) => wall_index(w),
+        Body::Apple(j) => 8 + j as u64,
+    };
+    ((apple as u64) << 32) | low
+}
+
 /// A new contact's state (nothing accumulated yet).
 fn fresh_contact(
-    i: usize,
+    apple: u32,
     other: Body,
     key: u64,
     id: u64,
@@ -2160,13 +2403,14 @@ fn fresh_contact(
 ) -> Contact {
     Contact {
         key,
-        apple: i as u32,
+        apple,
         other,
         id,
         params,
         xi: V3::zeros(),
         begin_s: time_s,
         settling,
+        flipped: false,
         stats: ContactStats::default(),
         peaks: PeakTracker::default(),
         plastic: PlasticState::default(),
@@ -2587,10 +2831,14 @@ struct Shared<'a> {
     settling: bool,
     has_roll: bool,
     need_rebuild: bool,
+    /// See [`World::next_reorder_s`]: a step at or after it rebuilds (and renumbers).
+    reorder_at: f64,
     /// See [`World::inbound`].
     inbound: &'a [bool],
     /// See [`World::avx2`]: the chunks' plain laws run four contacts at a time.
     avx2: bool,
+    /// See [`World::ids`].
+    ids: &'a [u32],
 }
 
 type Lock<'a, T> = std::sync::RwLock<&'a mut [T]>;
@@ -2931,10 +3179,12 @@ impl World {
             hyst,
             settling,
             need_rebuild,
+            next_reorder_s,
             bounds,
             inbound,
             events,
             avx2,
+            ids,
             ..
         } = self;
         let bounds: &[usize] = bounds;
@@ -2957,8 +3207,10 @@ impl World {
             settling: *settling,
             has_roll: has_rolling(cfg),
             need_rebuild: *need_rebuild,
+            reorder_at: *next_reorder_s,
             inbound,
             avx2: *avx2,
+            ids,
         };
         let pos_l: Vec<Lock<V3>> = locks(split_parts(&mut pos[..n], bounds));
         let quat_l: Vec<Lock<Quat>> = locks(split_parts(&mut quat[..n], bounds));
@@ -3036,7 +3288,7 @@ impl World {
                     barrier.wait();
                     // Every thread reads the flag before the next barrier, after which thread
                     // 0 clears it.
-                    if moved.load(Relaxed) || sh.need_rebuild {
+                    if moved.load(Relaxed) || sh.need_rebuild || st.clock.time_s >= sh.reorder_at {
                         return (Stop::Rebuild(s), next_id);
                     }
                 }
@@ -3278,7 +3530,7 @@ fn detect_chunk_body(
                 pair_slot[index] = NONE;
             }
             (true, wall) => {
-                let (params, v0, vcl, other, key) = if wall {
+                let (params, v0, vcl, other) = if wall {
                     let w = sh.walls[c.other as usize];
                     let (params, v0, vcl) = wall_onset(
                         sh.cfg,
@@ -3291,7 +3543,7 @@ fn detect_chunk_body(
                         c.n,
                         st.clock.pose.wall_velocity(),
                     );
-                    (params, v0, vcl, Body::Wall(w), wall_index(w))
+                    (params, v0, vcl, Body::Wall(w))
                 } else {
                     let j = c.other as usize;
                     let (params, v0, vcl) = pair_onset(
@@ -3301,10 +3553,12 @@ fn detect_chunk_body(
                         (sh.radius[j], sh.mass[j], kin.at(j), quat.at(j)),
                         c.n,
                     );
-                    (params, v0, vcl, Body::Apple(j as u32), 8 + j as u64)
+                    (params, v0, vcl, Body::Apple(sh.ids[j]))
                 };
-                let key = ((i as u64) << 32) | key;
-                let contact = fresh_contact(i, other, key, u64::MAX, params, time_s, sh.settling);
+                let apple = sh.ids[i];
+                let key = contact_key(apple, other);
+                let contact =
+                    fresh_contact(apple, other, key, u64::MAX, params, time_s, sh.settling);
                 ch.events.push(begin_message(&contact, v0, vcl));
                 let sl = ch.alloc(contact);
                 ch.begins.push(sl);

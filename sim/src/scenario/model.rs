@@ -216,7 +216,28 @@ pub struct ApplesConfig {
     /// Explicit apples.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub explicit: Vec<ExplicitApple>,
+    /// How often (simulated s) the step renumbers the apples among its own indices, by column
+    /// across the box's longer side (**ours**; see [`ApplesConfig::reorder_period_s`]): absent
+    /// for the default (every [`DEFAULT_REORDER_EVERY_S`] from [`AUTO_REORDER_FROM_APPLES`]
+    /// apples on, never below), 0 for never. The apples' ids, in the log and everywhere else,
+    /// never change.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reorder_every_s: Option<f64>,
 }
+
+/// The step's default renumbering period **(ours)**, in simulated seconds. A shaken 2,000-apple
+/// bin mixes slowly: the share of its open contacts between the two halves of a column
+/// numbering grew from 4.6 % after 20 s to 9 % after 200 s and 10 % after 460 s (BENCHMARKS.md
+/// (d) Session 25), so 5 s keeps it within a fraction of a percent of a fresh numbering. A
+/// renumbering costs one sort of the apples and one copy of their states, at a neighbour-list
+/// rebuild (the bulk bin rebuilds about 220 times per simulated second).
+pub const DEFAULT_REORDER_EVERY_S: f64 = 5.0;
+
+/// Apple count from which the step renumbers by default ([`ApplesConfig::reorder_every_s`]
+/// absent) **(ours)**: that of the column numbering, [`AUTO_COLUMNS_FROM_APPLES`], where the
+/// step runs in parallel by default. A number of apples, not a run setting, so that a
+/// scenario's results never depend on how it is run.
+pub const AUTO_REORDER_FROM_APPLES: u32 = AUTO_COLUMNS_FROM_APPLES;
 
 impl ApplesConfig {
     /// The number of apples: the random fill's count, or the explicit list's length.
@@ -224,6 +245,29 @@ impl ApplesConfig {
         self.random
             .as_ref()
             .map_or(self.explicit.len(), |r| r.count as usize)
+    }
+
+    /// The step's renumbering period in simulated seconds, `None` for never:
+    /// [`ApplesConfig::reorder_every_s`], or by default [`DEFAULT_REORDER_EVERY_S`] from
+    /// [`AUTO_REORDER_FROM_APPLES`] apples on.
+    ///
+    /// The parallel step gives each thread a contiguous range of the step's indices, and a
+    /// contact between two ranges costs more than one inside a range (its other apple's force
+    /// sum waits for the other thread). As the apples move, a numbering that was compact in
+    /// space spreads; renumbering by column keeps each range a vertical slab. The step's
+    /// indices also fix the order in which the contact forces are summed, so a run renumbered
+    /// and one not are equally valid but not identical; the renumbering happens at the same
+    /// simulated moments on any number of threads, so results stay the same for any thread
+    /// count.
+    pub fn reorder_period_s(&self) -> Option<f64> {
+        match self.reorder_every_s {
+            Some(s) if s > 0.0 => Some(s),
+            Some(_) => None,
+            None if self.count() >= AUTO_REORDER_FROM_APPLES as usize => {
+                Some(DEFAULT_REORDER_EVERY_S)
+            }
+            None => None,
+        }
     }
 }
 
@@ -248,10 +292,12 @@ pub struct RandomFill {
 
 /// How a random fill numbers its apples **(ours)**. The same apples are placed at the same
 /// sites with the same radii and orientations; only their ids differ. The ids fix the order
-/// in which the contact forces are summed, so the numberings give equally valid but not
-/// identical runs.
+/// in which the contact forces are summed (until the step first renumbers the apples among
+/// its own indices, [`ApplesConfig::reorder_every_s`]), so the numberings give equally valid
+/// but not identical runs.
 ///
-/// The parallel step gives each thread a contiguous range of ids. With `layers`, the ranges
+/// The parallel step gives each thread a contiguous range of the step's indices (the ids
+/// until the first renumbering). With `layers`, the ranges
 /// are horizontal slabs of the fill: in a shallow bed nearly every apple then touches an apple
 /// of the other thread's range, and in a deep one the bottom slab has fewer apples and more
 /// contacts per apple than the top one. With `columns`, the ranges are vertical slabs across

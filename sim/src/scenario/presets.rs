@@ -85,6 +85,7 @@ fn jonagold_fill(count: u32) -> ApplesConfig {
             numbering: Numbering::Auto,
         }),
         explicit: Vec::new(),
+        reorder_every_s: None,
     }
 }
 
@@ -133,6 +134,7 @@ fn drop_test() -> Scenario {
                 angular_velocity_rad_per_s: [0.0; 3],
                 radius_m: DROP_RADIUS_M,
             }],
+            reorder_every_s: None,
         },
         contact: ContactConfig::default(),
     }

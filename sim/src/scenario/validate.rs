@@ -1,6 +1,9 @@
 //! Physical validation of a scenario: every check names the key and the fix.
 use super::error::{ScenarioError, Warning};
-use super::model::{ContactConfig, DriveConfig, RestitutionSpec, Scenario, SideMode, WallName};
+use super::model::{
+    ContactConfig, DriveConfig, RestitutionSpec, Scenario, SideMode, WallName,
+    DEFAULT_REORDER_EVERY_S,
+};
 use crate::physics::materials;
 
 /// Random loose packing fraction of equal spheres used to estimate the volume a random fill
@@ -428,6 +431,18 @@ fn check_apples(s: &Scenario, w: &mut Vec<Warning>) -> Result<(), ScenarioError>
         a.density_kg_per_m3,
         "give the flesh density, e.g. 800",
     )?;
+    if let Some(v) = a.reorder_every_s {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(ScenarioError::new(
+                "apples.reorder_every_s",
+                format!("must be a finite number of seconds, 0 or more (got {v})"),
+                format!(
+                    "give a period in simulated seconds, e.g. {DEFAULT_REORDER_EVERY_S}, 0 to \
+                     never renumber, or remove the key for the default"
+                ),
+            ));
+        }
+    }
     let b = &s.container;
     match (&a.random, a.explicit.is_empty()) {
         (Some(_), false) => {
@@ -596,8 +611,12 @@ fn check_explicit(s: &Scenario, w: &mut Vec<Warning>) -> Result<(), ScenarioErro
             }
         }
     }
-    if let Some(warning) = order_warning(n, near, parted, parted_sorted, along) {
-        w.push(warning);
+    // With the step's renumbering on, the list's order lasts only until the first
+    // neighbour-list rebuild.
+    if s.apples.reorder_period_s().is_none() {
+        if let Some(warning) = order_warning(n, near, parted, parted_sorted, along) {
+            w.push(warning);
+        }
     }
     Ok(())
 }
@@ -626,7 +645,8 @@ fn order_warning(
              range of the list): {:.1} % of the neighbouring pairs have one apple in each half \
              of the list, against {:.1} % for the same apples sorted by {axis}, the box's \
              longer side. The results are the same either way, but two threads may be no \
-             faster than one; for speed, list the apples sorted by {axis}",
+             faster than one; for speed, list the apples sorted by {axis}, or let the step \
+             renumber them (remove `apples.reorder_every_s = 0`)",
             100.0 * share(parted),
             100.0 * share(parted_sorted)
         ),

@@ -3,7 +3,8 @@
 use super::error::ScenarioError;
 use super::model::{
     DriveConfig, NormalModel, Numbering, Regression, RestitutionSpec, RollingModel, Scenario,
-    SideMode, WallName, AUTO_COLUMNS_FROM_APPLES,
+    SideMode, WallName, AUTO_COLUMNS_FROM_APPLES, AUTO_REORDER_FROM_APPLES,
+    DEFAULT_REORDER_EVERY_S,
 };
 use std::fmt::Write as _;
 
@@ -265,6 +266,18 @@ pub fn commented_toml(s: &Scenario) -> String {
         "# Flesh density (kg/m³). Paper (Jonagold): 800. Moment of inertia 2/5·m·R²."
     );
     let _ = writeln!(w, "density_kg_per_m3 = {}", f(a.density_kg_per_m3));
+    let _ = writeln!(
+        w,
+        "# How often (simulated s) the step renumbers the apples among its own indices, by\n\
+         # column across the box's longer side, to keep the parallel step's ranges compact as\n\
+         # the apples move; ids never change (ours). Absent: every {} s from {} apples on,\n\
+         # never below; 0: never.",
+        DEFAULT_REORDER_EVERY_S, AUTO_REORDER_FROM_APPLES
+    );
+    let _ = match a.reorder_every_s {
+        Some(v) => writeln!(w, "reorder_every_s = {}", f(v)),
+        None => writeln!(w, "# reorder_every_s = {}", f(DEFAULT_REORDER_EVERY_S)),
+    };
     if let Some(r) = &a.random {
         let _ = writeln!(
             w,

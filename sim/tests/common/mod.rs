@@ -93,6 +93,7 @@ pub fn scenario(apples: Vec<ExplicitApple>, dt: f64, duration: f64, g: f64) -> S
             density_kg_per_m3: RHO,
             random: None,
             explicit: apples,
+            reorder_every_s: None,
         },
         contact: ContactConfig::default(),
     }
