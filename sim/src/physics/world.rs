@@ -27,9 +27,10 @@
 //! contiguous chunk of apples with a spin barrier between the phases of each step: (1) half
 //! kick and drift of its apples; barrier (if any apple moved more than half the skin, or a
 //! renumbering is due ([`World::ids`]), the scope ends, the list is rebuilt (its rows in
-//! parallel) and a new scope goes on from the detection); (2) detection of its apples' contacts in walk order, with their Begin/End
-//! messages into a chunk buffer, and their contact laws (each contact's state lives in the slab
-//! of its first apple's chunk, so a thread touches only its own); barrier; (3) contact ids for
+//! parallel) and a new scope goes on from the detection); (2) detection of its apples'
+//! contacts in walk order, with their Begin/End messages into a chunk buffer, and their
+//! contact laws (each contact's state lives in the slab of its first apple's chunk, so a
+//! thread touches only its own); barrier; (3) contact ids for
 //! the contacts begun (chunk after chunk, each in walk order), the force and torque sums of its
 //! apples in exactly the serial walk order (for apple x: the pairs (i, x), i < x ascending —
 //! those with i in an earlier chunk from that chunk's list of cross-chunk pairs — then its own
@@ -369,7 +370,7 @@ pub struct Contact {
     pub other: Body,
     /// Whether it began during settling.
     pub settling: bool,
-    /// Whether the step now takes `other` as the first body: a renumbering ([`World::reorder`])
+    /// Whether the step now takes `other` as the first body: a renumbering ([`World::ids`])
     /// gave `other` the lower index. The spring `xi` and the rolling torque are then those of
     /// `other` against `apple` (both negated at the renumbering), and peak samples are turned
     /// back to `apple`'s side when taken, so that the messages never change side.
@@ -1626,10 +1627,10 @@ impl World {
     /// across it, then by height (ties by the old index), as the column numbering of a random
     /// fill does with its lattice. Run by the neighbour-list rebuild that the first step at or
     /// after [`World::next_reorder_s`] forces, before the new list is built: every per-apple
-    /// array is permuted, every open contact moves to the chunk of its
-    /// new first apple, a pair whose apples change order is flipped ([`Contact::flip`]), and
-    /// the open pairs are left as a neighbour list in the new numbering (sorted rows), which
-    /// the rebuild then carries over to the new list as usual. The ids ([`World::ids`]), the
+    /// array is permuted, every open contact moves to the chunk of its new first apple, a pair
+    /// whose apples change order is flipped ([`Contact::flip`]), and the open pairs are left as
+    /// a neighbour list in the new numbering (sorted rows), which the rebuild then carries
+    /// over to the new list as usual. The ids ([`World::ids`]), the
     /// contacts' ids and their messages do not change.
     ///
     /// The order depends only on the positions, so every thread count renumbers alike.

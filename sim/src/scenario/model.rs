@@ -229,8 +229,9 @@ pub struct ApplesConfig {
 /// bin mixes slowly: the share of its open contacts between the two halves of a column
 /// numbering grew from 4.6 % after 20 s to 9 % after 200 s and 10 % after 460 s (BENCHMARKS.md
 /// (d) Session 25), so 5 s keeps it within a fraction of a percent of a fresh numbering. A
-/// renumbering costs one sort of the apples and one copy of their states, at a neighbour-list
-/// rebuild (the bulk bin rebuilds about 220 times per simulated second).
+/// renumbering costs one sort of the apples, one copy of their states and one neighbour-list
+/// rebuild (the bulk bin rebuilds about 220 times per simulated second anyway): 20 s of the
+/// bulk bin renumbered every 0.1 s took 13.36 s, never renumbered 13.79 s.
 pub const DEFAULT_REORDER_EVERY_S: f64 = 5.0;
 
 /// Apple count from which the step renumbers by default ([`ApplesConfig::reorder_every_s`]
@@ -297,12 +298,12 @@ pub struct RandomFill {
 /// but not identical runs.
 ///
 /// The parallel step gives each thread a contiguous range of the step's indices (the ids
-/// until the first renumbering). With `layers`, the ranges
-/// are horizontal slabs of the fill: in a shallow bed nearly every apple then touches an apple
-/// of the other thread's range, and in a deep one the bottom slab has fewer apples and more
-/// contacts per apple than the top one. With `columns`, the ranges are vertical slabs across
-/// the box's longer side, each with the same mix of bottom and top apples, and only the apples
-/// at the planes between slabs touch another thread's. The default, `auto`, is `columns` from
+/// until the first renumbering). With `layers`, the ranges are horizontal slabs of the fill:
+/// in a shallow bed nearly every apple then touches an apple of the other thread's range, and
+/// in a deep one the bottom slab has fewer apples and more contacts per apple than the top
+/// one. With `columns`, the ranges are vertical slabs across the box's longer side, each with
+/// the same mix of bottom and top apples, and only the apples at the planes between slabs
+/// touch another thread's. The default, `auto`, is `columns` from
 /// [`AUTO_COLUMNS_FROM_APPLES`] apples on, where the step runs in parallel by default, and
 /// `layers` below (BENCHMARKS.md (d) Session 23: a 2,000-apple bed on two threads took 6.9–9.1 s
 /// numbered by layer, 3.4–3.8 s by column, 5.8–6.3 s on one thread either way).

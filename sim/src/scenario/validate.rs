@@ -612,7 +612,7 @@ fn check_explicit(s: &Scenario, w: &mut Vec<Warning>) -> Result<(), ScenarioErro
         }
     }
     // With the step's renumbering on, the list's order lasts only until the first
-    // neighbour-list rebuild.
+    // renumbering, one period into the run.
     if s.apples.reorder_period_s().is_none() {
         if let Some(warning) = order_warning(n, near, parted, parted_sorted, along) {
             w.push(warning);
@@ -644,9 +644,9 @@ fn order_warning(
              parallel step (used from {ORDER_CHECK_FROM_APPLES} apples; each thread takes a \
              range of the list): {:.1} % of the neighbouring pairs have one apple in each half \
              of the list, against {:.1} % for the same apples sorted by {axis}, the box's \
-             longer side. The results are the same either way, but two threads may be no \
-             faster than one; for speed, list the apples sorted by {axis}, or let the step \
-             renumber them (remove `apples.reorder_every_s = 0`)",
+             longer side. The results do not depend on the number of threads, but two \
+             threads may be no faster than one; for speed, list the apples sorted by {axis}, \
+             or let the step renumber them (remove `apples.reorder_every_s = 0`)",
             100.0 * share(parted),
             100.0 * share(parted_sorted)
         ),
