@@ -255,7 +255,8 @@ impl ApplesConfig {
     /// The parallel step gives each thread a contiguous range of the step's indices, and a
     /// contact between two ranges costs more than one inside a range (its other apple's force
     /// sum waits for the other thread). As the apples move, a numbering that was compact in
-    /// space spreads; renumbering by column keeps each range a vertical slab. The step's
+    /// space spreads; renumbering by column keeps each range a vertical slab (a whole bulk bin
+    /// on two threads took 10 % less time and CPU, BENCHMARKS.md (d) Session 25). The step's
     /// indices also fix the order in which the contact forces are summed, so a run renumbered
     /// and one not are equally valid but not identical; the renumbering happens at the same
     /// simulated moments on any number of threads, so results stay the same for any thread
