@@ -1726,10 +1726,10 @@ impl World {
         permute(&mut self.inertia, &order);
         permute(&mut self.inert, &order);
         permute(&mut self.kin, &order);
-        permute(&mut self.pos_at_build, &order);
         permute(&mut self.ke_of, &order);
-        permute(&mut self.wall_mask, &order);
         permute(&mut self.ids, &order);
+        // `pos_at_build` and `wall_mask` are not permuted: the rebuild that called this sets
+        // both anew from the permuted positions and wall slots.
         for (k, &id) in self.ids.iter().enumerate() {
             self.index[id as usize] = k as u32;
         }
