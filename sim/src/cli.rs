@@ -6,10 +6,12 @@
 //! log was finished as a valid file whose RunSummary says `interrupted = true`.
 use anyhow::{anyhow, Context as _};
 use clap::{Args, Parser, Subcommand};
-use fruitdem_sim::log::{LogFormat, LogWriter, WriterOptions};
+use fruitdem_sim::log::{LogFormat, LogWriter, WriterOptions, DEFAULT_CHANNEL_CAPACITY};
 use fruitdem_sim::physics::world::DEFAULT_PARALLEL_MIN_APPLES;
 use fruitdem_sim::progress;
-use fruitdem_sim::run::{run_with_options, Progress, RunControl, RunOptions, RunReport, SimError};
+use fruitdem_sim::run::{
+    run_with_options, Progress, RunControl, RunOptions, RunReport, SimError, WriterTurns,
+};
 use fruitdem_sim::scenario::{self, Scenario};
 use fruitdem_sim::sink::NullSink;
 use fruitdem_sim::sweep;
@@ -185,8 +187,9 @@ struct RunArgs {
     /// Overwrite an existing output file.
     #[arg(long)]
     force: bool,
-    /// Capacity of the channel between the simulation and the log writer (messages).
-    #[arg(long, value_name = "N", default_value_t = 4096,
+    /// Capacity of the channel between the simulation and the log writer (messages). With
+    /// --writer-turns it holds the backlog while the writer waits for its turn.
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_CHANNEL_CAPACITY as u64,
           value_parser = clap::value_parser!(u64).range(1..))]
     channel_capacity: u64,
     /// Do not write a log (for timing the simulation alone).
@@ -212,6 +215,14 @@ struct RunArgs {
     /// less wall time on a whole signal3 run). The results are the same bits either way.
     #[arg(long)]
     no_avx2: bool,
+    /// When the parallel step leaves a core to the log's writer thread for a while: auto (when
+    /// its threads are as many as the cores or more, e.g. the default two on two cores), on
+    /// (whenever it runs in parallel) or off. With turns the writer waits while the step has
+    /// all its threads, and the step runs on one thread while the writer catches up, instead
+    /// of both fighting over the cores (20 s of the bulk bin: the default log cost 2.7 s
+    /// instead of 8.3 s). The log's bytes are the same either way.
+    #[arg(long, value_name = "WHEN", value_enum, default_value_t = WriterTurnsArg::Auto)]
+    writer_turns: WriterTurnsArg,
     /// Where standard error is not a terminal (a file, a pipe, a batch job's output), print a
     /// progress line (simulated time, speed, time left, the log's size and its forecast at the
     /// end) at most every S seconds of wall time; 0 = at every progress report (10,000 steps).
@@ -292,8 +303,9 @@ fn threads_beside_writer() -> usize {
 /// where there are two cores. On two cores, since the chunks run AVX2 code (Session 21), the
 /// whole 10-minute bulk bin with `--log-format v2 --zstd-level 1` took 1,110 s on two threads
 /// and 1,350 s on one, and 30 s of shaking with the default v1 log 77–82 s against 86–90 s,
-/// although the writer then takes turns with the step's threads (Session 13's code was 4 %
-/// slower on two: BENCHMARKS.md (d) Sessions 13 and 21). With more cores one is left to the
+/// although the writer then shares the two cores with the step's threads (Session 13's code
+/// was 4 % slower on two: BENCHMARKS.md (d) Sessions 13 and 21); since Session 26 it takes
+/// turns with them (`--writer-turns`, [`WriterTurns`]). With more cores one is left to the
 /// writer, as before: that was not measured (no such machine).
 fn log_threads(cores: usize) -> usize {
     cores.saturating_sub(1).max(2).min(cores.max(1))
@@ -350,6 +362,11 @@ impl RunArgs {
                     usize::try_from(n).unwrap_or(usize::MAX)
                 }),
             avx2: !self.no_avx2,
+            writer_turns: match self.writer_turns {
+                WriterTurnsArg::Auto => WriterTurns::Auto,
+                WriterTurnsArg::On => WriterTurns::On,
+                WriterTurnsArg::Off => WriterTurns::Off,
+            },
         }
     }
 }
@@ -368,6 +385,18 @@ enum LogFormatArg {
     V1,
     /// fruitdem.v2: batched columnar contact events.
     V2,
+}
+
+/// `--writer-turns` values (see [`WriterTurns`]).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
+enum WriterTurnsArg {
+    /// When the parallel step's threads leave no core to the writer.
+    #[default]
+    Auto,
+    /// Whenever the step runs in parallel.
+    On,
+    /// Never.
+    Off,
 }
 
 /// `--viewer-rate-hz`: a finite rate ≥ 0.
@@ -891,6 +920,13 @@ fn print_summary(
         "contacts      {} begun, {} peaks; {} neighbour-list rebuilds, {} renumberings",
         r.contacts, r.peaks, r.neighbour_rebuilds, r.reorders
     );
+    if r.writer_turn_steps > 0 {
+        let _ = writeln!(
+            e,
+            "writer turns  {} of {} steps on one thread while the log's writer caught up",
+            r.writer_turn_steps, r.steps
+        );
+    }
     let _ = writeln!(
         e,
         "wall time     {:.2} s ({:.1}× real time, run loop {:.2} s)",
@@ -1157,6 +1193,24 @@ mod tests {
         assert_eq!(options(&["--no-log"]).threads, None);
         assert_eq!(options(&["--threads", "3"]).threads, Some(3));
         assert_eq!(options(&["--threads", "3", "--no-log"]).threads, Some(3));
+    }
+
+    /// `--writer-turns` maps to the run's option, `auto` by default.
+    #[test]
+    fn writer_turns_are_auto_unless_told() {
+        assert_eq!(options(&[]).writer_turns, WriterTurns::Auto);
+        assert_eq!(
+            options(&["--writer-turns", "auto"]).writer_turns,
+            WriterTurns::Auto
+        );
+        assert_eq!(
+            options(&["--writer-turns", "on"]).writer_turns,
+            WriterTurns::On
+        );
+        assert_eq!(
+            options(&["--writer-turns", "off"]).writer_turns,
+            WriterTurns::Off
+        );
     }
 
     /// The log watch reports the log's size (nothing before the file exists), its forecast

@@ -67,6 +67,9 @@ pub struct RunOptions {
     /// [`crate::physics::World::set_avx2`]; the same bits either way). The CLI flag
     /// `--no-avx2` sets it to `false`.
     pub avx2: bool,
+    /// When the parallel step takes turns with the log writer thread (default
+    /// [`WriterTurns::Auto`]). The CLI flag `--writer-turns` maps here.
+    pub writer_turns: WriterTurns,
 }
 
 impl Default for RunOptions {
@@ -75,9 +78,55 @@ impl Default for RunOptions {
             threads: None,
             parallel_min_apples: crate::physics::world::DEFAULT_PARALLEL_MIN_APPLES,
             avx2: true,
+            writer_turns: WriterTurns::Auto,
         }
     }
 }
+
+/// When the parallel step and the log writer take turns with the cores **(ours)**.
+///
+/// The parallel step's threads wait for each other at barriers several times per step, so
+/// when the writer thread takes the core of one of them the other one waits too: on two
+/// cores each second of writer CPU cost about a second of both cores (BENCHMARKS.md (d)
+/// Session 22). With turns, the writer waits while the step runs on all its threads and the
+/// messages pile up in the channel; once the channel is three-quarters full (see
+/// `crate::log::TURN_HIGH_SLOTS_PER_8`), [`EventSink::wants_core`] says so, and the next
+/// steps run on one thread, in slices of [`TURN_SLICE_STEPS`], while the writer works on
+/// the freed core, until it has brought the channel down to three-eighths. So both cores
+/// stay busy. On the two-core machine, 20 s of the bulk bin cost 2.7 s more with the
+/// default log than without one, against 8.3 s without turns (BENCHMARKS.md (d) Session
+/// 26). The messages and the log's bytes are the same either way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WriterTurns {
+    /// Turns when the step runs in parallel on as many threads as the machine has cores
+    /// (`std::thread::available_parallelism`) or more, leaving none to the writer.
+    #[default]
+    Auto,
+    /// Turns whenever the step runs in parallel.
+    On,
+    /// No turns: the writer takes each batch as it comes, on whatever core the system gives
+    /// it.
+    Off,
+}
+
+impl WriterTurns {
+    /// Whether a run whose step runs in parallel (`parallel`) on `threads` threads, on a
+    /// machine with `cores` cores, takes turns.
+    pub fn applies(self, parallel: bool, threads: usize, cores: usize) -> bool {
+        match self {
+            WriterTurns::Auto => parallel && threads >= cores,
+            WriterTurns::On => parallel,
+            WriterTurns::Off => false,
+        }
+    }
+}
+
+/// Steps per call of [`World::step_many_serial`] while the writer has its turn **(ours)**:
+/// 50 steps of the 2,000-apple bulk bin take about 4 ms on one thread, so the step takes
+/// back both cores soon after the writer has caught up (with whole state intervals of 400
+/// steps the step stayed on one thread a third longer than the writer worked, BENCHMARKS.md
+/// (d) Session 26).
+pub const TURN_SLICE_STEPS: u64 = 50;
 
 /// What a finished run reports.
 #[derive(Debug, Clone, Default)]
@@ -105,6 +154,8 @@ pub struct RunReport {
     /// Renumberings of the apples among the step's indices that changed their order
     /// ([`crate::scenario::ApplesConfig::reorder_every_s`]).
     pub reorders: u64,
+    /// Steps run on one thread while the log writer had its turn ([`WriterTurns`]).
+    pub writer_turn_steps: u64,
 }
 
 /// Why a run stopped early.
@@ -339,6 +390,12 @@ pub fn run_with_options(
     world
         .set_threads(options.threads)
         .map_err(|e| SimError::Setup(format!("cannot start {:?} threads: {e}", options.threads)))?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    sink.take_turns(options.writer_turns.applies(
+        world.steps_in_parallel(),
+        world.threads(),
+        cores,
+    ));
     let settle = scenario.apples.random.is_some();
     let st = &scenario.time.settling;
     let dt = scenario.time.dt_s;
@@ -406,6 +463,7 @@ pub fn run_with_options(
         // parallel step then keeps its threads from step to step); while settling, the
         // criterion looks at every step.
         let mut batch = 1;
+        let writer_turn = sink.wants_core();
         if shaking_start.is_some() {
             if phase_steps_left == 0 {
                 break;
@@ -415,10 +473,20 @@ pub fn run_with_options(
             batch = phase_steps_left
                 .min(to_state)
                 .min(to_progress)
-                .min(MAX_STEPS_PER_CALL);
+                .min(MAX_STEPS_PER_CALL)
+                .min(if writer_turn {
+                    TURN_SLICE_STEPS
+                } else {
+                    u64::MAX
+                });
             phase_steps_left -= batch;
         }
-        let res = world.step_many(batch);
+        let res = if writer_turn {
+            report.writer_turn_steps += batch;
+            world.step_many_serial(batch)
+        } else {
+            world.step_many(batch)
+        };
         drain(&mut world, sink)?;
         if let Err(e) = res {
             failure = Some(SimError::Unstable {

@@ -58,6 +58,19 @@ pub trait EventSink {
     fn flush(&mut self) -> Result<(), SinkError> {
         Ok(())
     }
+    /// Take turns with the simulation's steps (`true`) or not (`false`, the default state):
+    /// the simulation asks for turns when its parallel step's threads would leave the sink's
+    /// consumer (the log writer thread) no core of its own (`crate::run::WriterTurns`). The
+    /// consumer then works only while [`EventSink::wants_core`] says so or a send would
+    /// block. The default does nothing: a sink with no consumer thread needs no turns.
+    fn take_turns(&mut self, _on: bool) {}
+
+    /// With turns on, asked before each group of steps: `true` if the sink's consumer has
+    /// fallen behind and should have a core while those steps run on one thread. Always
+    /// `false` without turns (and by default). The messages do not depend on the answer.
+    fn wants_core(&mut self) -> bool {
+        false
+    }
 }
 
 /// Discards everything (a run with the log off).

@@ -475,6 +475,59 @@ fn forced_parallel_pass_gives_the_same_log() {
     }
     assert!(logs[0].len() > 10_000);
     assert!(logs[0] == logs[1], "the parallel pass changed the log");
+    // The same with the writer taking turns, on a channel of one message so that it falls
+    // behind at once: the summary counts the steps run on one thread meanwhile.
+    let o = run_in(
+        dir.path(),
+        &[
+            "--preset",
+            "signal1",
+            "--duration-s",
+            "0.3",
+            "--out",
+            "turns.mcap",
+            "--threads",
+            "2",
+            "--parallel-min-apples",
+            "0",
+            "--writer-turns",
+            "on",
+            "--channel-capacity",
+            "1",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let e = stderr(&o);
+    let line = e
+        .lines()
+        .find(|l| l.starts_with("writer turns"))
+        .unwrap_or_else(|| panic!("no `writer turns` line:\n{e}"));
+    assert!(
+        line.ends_with("steps on one thread while the log's writer caught up"),
+        "{line}"
+    );
+    assert!(
+        std::fs::read(dir.path().join("turns.mcap")).unwrap() == logs[0],
+        "turns changed the log"
+    );
+    let o = run_in(
+        dir.path(),
+        &[
+            "--preset",
+            "signal1",
+            "--duration-s",
+            "0.1",
+            "--no-log",
+            "--writer-turns",
+            "sometimes",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(
+        e.contains("--writer-turns") && e.contains("auto, on, off"),
+        "{e}"
+    );
 }
 
 #[test]

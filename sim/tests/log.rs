@@ -11,7 +11,9 @@
 //!   minutes of an 83-apple, 25 Hz synthetic stream and print the sizes (default 0.2 minutes).
 use foxglove::messages::{FrameTransforms, PointCloud, SceneUpdate};
 use fruitdem_schemas::{topics, v1};
-use fruitdem_sim::log::{LogError, LogWriter, WriterOptions, WriterStats, VIEWER_GRID_M};
+use fruitdem_sim::log::{
+    LogError, LogWriter, WriterOptions, WriterStats, SEND_BATCH_MESSAGES, VIEWER_GRID_M,
+};
 use fruitdem_sim::sink::{EventSink, LogMessage, SinkError};
 use prost::Message as _;
 use std::collections::BTreeMap;
@@ -558,6 +560,127 @@ fn channel_capacity_1_and_4096_give_identical_bytes() {
     for (f, cap) in files.iter().zip([1, 3, 700, 4096]).skip(1) {
         assert!(files[0] == *f, "capacity {cap} changed the bytes");
     }
+}
+
+/// Sends `msgs` to a writer on a channel of 8 batches with turns on (`take_turns(true)`),
+/// never asking `wants_core`, on a thread of its own; the file's bytes, or `None` if that did
+/// not end within a minute.
+fn write_with_turns_never_asked(path: &Path, msgs: Vec<LogMessage>) -> Option<Vec<u8>> {
+    let (done, finished) = std::sync::mpsc::channel();
+    let p = path.to_path_buf();
+    std::thread::spawn(move || {
+        let opts = WriterOptions {
+            channel_capacity: 8 * SEND_BATCH_MESSAGES,
+            ..small_chunks()
+        };
+        let mut w = LogWriter::create(&p, true, opts).expect("create log");
+        w.sink().take_turns(true);
+        for m in msgs {
+            w.sink().send(m).expect("send");
+        }
+        w.finish().expect("finish");
+        let _ = done.send(());
+    });
+    finished
+        .recv_timeout(std::time::Duration::from_secs(60))
+        .ok()
+        .map(|()| std::fs::read(path).unwrap())
+}
+
+#[test]
+fn turns_never_make_the_sink_and_the_writer_wait_for_each_other() {
+    // With turns on the writer takes a batch only in its turn, which only `wants_core` and a
+    // full channel give it. Nobody asks here, so the channel (8 batches) fills: the sink must
+    // give the writer its turn before it blocks, and for good when it finishes, else this
+    // hangs. The bytes are those of a log written without turns.
+    let dir = tempfile::tempdir().unwrap();
+    let msgs = synthetic(83, 1500, 4);
+    assert!(
+        msgs.len() > 12 * SEND_BATCH_MESSAGES,
+        "{} messages",
+        msgs.len()
+    );
+    let plain = dir.path().join("plain.mcap");
+    write_log(
+        &plain,
+        &msgs,
+        WriterOptions {
+            channel_capacity: 8 * SEND_BATCH_MESSAGES,
+            ..small_chunks()
+        },
+    );
+    let turns = write_with_turns_never_asked(&dir.path().join("turns.mcap"), msgs)
+        .expect("the sink and the writer waited for each other for a minute");
+    assert!(
+        turns == std::fs::read(&plain).unwrap(),
+        "turns changed the bytes"
+    );
+}
+
+#[test]
+fn the_writer_gets_its_turn_at_three_quarters_and_gives_it_back_at_three_eighths() {
+    // A channel of 8 batches: the writer's turn from 6 batches in flight until it has brought
+    // them down to 3; out of its turn it takes none (at most the one it may have been
+    // waiting for when the turns began).
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("turns.mcap");
+    let opts = WriterOptions {
+        channel_capacity: 8 * SEND_BATCH_MESSAGES,
+        ..small_chunks()
+    };
+    let msgs: Vec<LogMessage> = synthetic(83, 1500, 4)
+        .into_iter()
+        .filter(|m| !matches!(m, LogMessage::Summary(_)))
+        .take(8 * SEND_BATCH_MESSAGES)
+        .collect();
+    assert_eq!(msgs.len(), 8 * SEND_BATCH_MESSAGES);
+    let mut w = LogWriter::create(&path, true, opts).expect("create log");
+    let sink = w.sink();
+    assert!(!sink.wants_core(), "no turns before take_turns");
+    sink.take_turns(true);
+    let pause = || std::thread::sleep(std::time::Duration::from_millis(200));
+    let mut it = msgs.iter().cloned();
+    let mut send_batches = |sink: &mut dyn EventSink, k: usize| {
+        for m in it.by_ref().take(k * SEND_BATCH_MESSAGES) {
+            sink.send(m).expect("send");
+        }
+    };
+    send_batches(sink, 5);
+    pause();
+    assert!(
+        !sink.wants_core(),
+        "5 (or 4) of 8 batches: still the step's turn"
+    );
+    send_batches(sink, 2);
+    // A writer that took batches out of its turn would have emptied the channel by now.
+    pause();
+    assert!(
+        sink.wants_core(),
+        "7 (or 6) of 8 batches held: the writer's turn"
+    );
+    let start = std::time::Instant::now();
+    while sink.wants_core() {
+        assert!(
+            start.elapsed().as_secs() < 30,
+            "the writer did not work off its backlog in its turn"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    // Back to the step's turn; one batch more stays in the channel until finishing gives the
+    // writer the rest: every message reaches the file.
+    send_batches(sink, 1);
+    let (done, finished) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = done.send(w.finish().map(|_| ()).map_err(|e| e.to_string()));
+    });
+    let end = finished.recv_timeout(std::time::Duration::from_secs(60));
+    end.expect("finish waited a minute for a writer out of its turn")
+        .expect("finish");
+    let got: Vec<LogMessage> = read_all(&std::fs::read(&path).unwrap())
+        .iter()
+        .filter_map(|r| decode(&r.topic, &r.data))
+        .collect();
+    assert!(got == msgs, "messages lost or changed");
 }
 
 #[test]

@@ -5,8 +5,11 @@
 //! run, with contacts open, changes nothing either. Mutation checks (2026-12-14): scaling 1/m
 //! by (1 + 1e-15) in the parallel second half kick only, or adding the cross-chunk pair terms
 //! after the apple's own ones instead of before, makes both tests fail.
+use fruitdem_sim::log::{LogWriter, WriterOptions, SEND_BATCH_MESSAGES};
 use fruitdem_sim::physics::{AppleInit, World};
-use fruitdem_sim::run::{initial_apples, run_with_options, RunControl, RunOptions};
+use fruitdem_sim::run::{
+    initial_apples, run_with_options, RunControl, RunOptions, RunReport, WriterTurns,
+};
 use fruitdem_sim::scenario::*;
 use fruitdem_sim::sink::{LogMessage, VecSink};
 use prost::Message;
@@ -561,5 +564,85 @@ fn a_failing_step_ends_many_steps_where_one_step_at_a_time_would() {
         );
         assert_eq!(serial.pos, par.pos, "{case}");
         assert_eq!(serial.contacts(), par.contacts(), "{case}");
+    }
+}
+
+/// The log file and report of a run of `s` with `options` through the real writer thread, on
+/// a channel of 8 batches (so that the writer falls behind and gets turns in a short run).
+fn log_file(s: &Scenario, options: RunOptions, path: &std::path::Path) -> (Vec<u8>, RunReport) {
+    let opts = WriterOptions {
+        channel_capacity: 8 * SEND_BATCH_MESSAGES,
+        ..WriterOptions::default()
+    };
+    let mut w = LogWriter::create(path, true, opts).unwrap();
+    let report = run_with_options(
+        s,
+        "parallel",
+        w.sink(),
+        &mut RunControl::default(),
+        &options,
+    )
+    .unwrap();
+    w.finish().unwrap();
+    (std::fs::read(path).unwrap(), report)
+}
+
+#[test]
+fn taking_turns_with_the_writer_changes_no_byte() {
+    // With turns the parallel step runs slices of steps on one thread while the writer
+    // catches up, switching between one and two chunks of apples many times with contacts
+    // open: the log must be the same bytes as without turns and as the serial step's.
+    let s = scenario();
+    let dir = tempfile::tempdir().unwrap();
+    let file = |name: &str, options: RunOptions| log_file(&s, options, &dir.path().join(name));
+    let turns = |t: WriterTurns, o: RunOptions| RunOptions {
+        writer_turns: t,
+        ..o
+    };
+    let (off, r_off) = file("off.mcap", turns(WriterTurns::Off, parallel_options(2)));
+    let (on, r_on) = file("on.mcap", turns(WriterTurns::On, parallel_options(2)));
+    let (serial, r_serial) = file("serial.mcap", turns(WriterTurns::On, serial_options()));
+    assert!(off.len() > 100_000, "{} B", off.len());
+    assert_eq!(r_off.writer_turn_steps, 0, "turns off");
+    assert_eq!(
+        r_serial.writer_turn_steps, 0,
+        "a serial step leaves a core anyway"
+    );
+    assert!(
+        r_on.writer_turn_steps > 0 && r_on.writer_turn_steps < r_on.steps,
+        "{} of {} steps in the writer's turns",
+        r_on.writer_turn_steps,
+        r_on.steps
+    );
+    assert!(on == off, "turns changed the log");
+    assert!(serial == off, "the serial step's log differs");
+}
+
+#[test]
+fn turns_by_default_only_where_the_step_leaves_the_writer_no_core() {
+    use WriterTurns::*;
+    assert_eq!(RunOptions::default().writer_turns, Auto);
+    // (parallel, threads, cores)
+    for (case, auto) in [
+        ((true, 2, 2), true),
+        ((true, 3, 2), true),
+        ((true, 2, 3), false),
+        ((true, 7, 8), false),
+        ((true, 8, 8), true),
+        ((false, 2, 2), false),
+        ((false, 1, 2), false),
+    ] {
+        let (parallel, threads, cores) = case;
+        assert_eq!(
+            Auto.applies(parallel, threads, cores),
+            auto,
+            "auto {case:?}"
+        );
+        assert_eq!(
+            On.applies(parallel, threads, cores),
+            parallel,
+            "on {case:?}"
+        );
+        assert!(!Off.applies(parallel, threads, cores), "off {case:?}");
     }
 }

@@ -6,6 +6,13 @@
 //!   (so ids and bytes never depend on timing) and starts the writer thread.
 //! - [`ChannelSink`] is the [`EventSink`] handed to the simulation. A full channel blocks the
 //!   simulation (nothing is dropped); the time blocked is measured.
+//! - Turns (when the run asks for them, [`EventSink::take_turns`]): the writer thread takes a
+//!   batch only while it is the writer's turn. The sink gives the writer its turn when the
+//!   channel holds [`TURN_HIGH_SLOTS_PER_8`]/8 of its batches, takes it back once the writer
+//!   has brought them down to [`TURN_LOW_SLOTS_PER_8`]/8, and tells the simulation through
+//!   [`EventSink::wants_core`], whose steps then run on one thread; and it gives the writer
+//!   its turn before it would block on a full channel, and for good when it is dropped, so
+//!   the two never wait for each other. The file does not depend on the turns.
 //! - The writer thread turns each [`LogMessage`] into an MCAP message with
 //!   `log_time = publish_time = round(time_s · 1e9)` ns and a per-channel sequence number, and
 //!   derives the viewer channels (`/scene`, `/tf`, `/apples/points`) from `AppleStates`.
@@ -36,7 +43,7 @@ use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -98,7 +105,7 @@ pub enum LogFormat {
 impl Default for WriterOptions {
     fn default() -> Self {
         Self {
-            channel_capacity: 4096,
+            channel_capacity: DEFAULT_CHANNEL_CAPACITY,
             chunk_size_bytes: 1 << 20,
             zstd_level: 3,
             viewer_channels: true,
@@ -108,6 +115,25 @@ impl Default for WriterOptions {
         }
     }
 }
+
+/// Default of [`WriterOptions::channel_capacity`] (messages, ours): 256 batches of
+/// [`SEND_BATCH_MESSAGES`]. Room for the backlog that builds up while the parallel step has
+/// both cores and the writer waits for its turn ([`EventSink::take_turns`]): the bulk bin's
+/// v1 log produces about 12,000 messages (47 batches) per 400 steps, one state interval. A
+/// full channel holds about 20 MB of messages (the peak RSS of 6 s of the bulk bin with turns
+/// went from 27 to 52 MB, BENCHMARKS.md (d) Session 26); one with the writer on a core of its
+/// own (signal3) stays nearly empty. It was 4,096 before Session 26.
+pub const DEFAULT_CHANNEL_CAPACITY: usize = 65_536;
+
+/// With turns on: the writer gets its turn once the channel holds this many eighths of its
+/// batches (at least one batch), ours: 6/8 (192 of 256 by default), so that the backlog
+/// covers a few state intervals of the parallel step (BENCHMARKS.md (d) Session 26).
+pub const TURN_HIGH_SLOTS_PER_8: usize = 6;
+
+/// With turns on: the step gets both cores back once the writer has brought the channel down
+/// to this many eighths of its batches, ours: 3/8 (96 of 256 by default), so that it still
+/// has work while the simulation's next steps run in parallel and it waits.
+pub const TURN_LOW_SLOTS_PER_8: usize = 3;
 
 /// Default of [`WriterOptions::viewer_rate_hz`] (Hz, ours): 25 Hz, the default state rate, so
 /// that the apples move at the state rate in the viewers (issue 3), and at most 25 Hz when a
@@ -278,6 +304,45 @@ pub struct ChannelSink {
     batch: usize,
     blocked: Duration,
     error: SharedError,
+    gate: Arc<Gate>,
+    turns: bool,
+    writer_turn: bool,
+}
+
+/// Whether it is the writer thread's turn to take batches from the channel (see the module
+/// documentation): open by default and for good once the sink is gone.
+#[derive(Debug)]
+struct Gate {
+    open: Mutex<bool>,
+    opened: Condvar,
+}
+
+impl Gate {
+    fn new() -> Self {
+        Gate {
+            open: Mutex::new(true),
+            opened: Condvar::new(),
+        }
+    }
+
+    fn set(&self, open: bool) {
+        // A poisoned lock only means a thread panicked while holding it; the flag is still
+        // a plain bool.
+        let mut g = self.open.lock().unwrap_or_else(|e| e.into_inner());
+        if *g != open {
+            *g = open;
+            if open {
+                self.opened.notify_all();
+            }
+        }
+    }
+
+    fn wait_open(&self) {
+        let mut g = self.open.lock().unwrap_or_else(|e| e.into_inner());
+        while !*g {
+            g = self.opened.wait(g).unwrap_or_else(|e| e.into_inner());
+        }
+    }
 }
 
 impl ChannelSink {
@@ -300,6 +365,7 @@ impl ChannelSink {
         recycled: Receiver<Vec<LogMessage>>,
         batch: usize,
         error: SharedError,
+        gate: Arc<Gate>,
     ) -> Self {
         Self {
             tx,
@@ -308,7 +374,16 @@ impl ChannelSink {
             batch,
             blocked: Duration::ZERO,
             error,
+            gate,
+            turns: false,
+            writer_turn: false,
         }
+    }
+
+    /// Give the writer thread its turn (`true`) or take it back.
+    fn set_writer_turn(&mut self, on: bool) {
+        self.writer_turn = on;
+        self.gate.set(on);
     }
 
     /// Send the pending batch (if any); blocks while the channel is full.
@@ -324,6 +399,8 @@ impl ChannelSink {
         match self.tx.try_send(batch) {
             Ok(()) => Ok(()),
             Err(TrySendError::Full(batch)) => {
+                // Only the writer can make room.
+                self.set_writer_turn(true);
                 let start = Instant::now();
                 let sent = self.tx.send(batch);
                 self.blocked += start.elapsed();
@@ -347,6 +424,28 @@ impl EventSink for ChannelSink {
     fn flush(&mut self) -> Result<(), SinkError> {
         self.send_pending()
     }
+
+    fn take_turns(&mut self, on: bool) {
+        self.turns = on;
+        // Off: the writer takes every batch as it comes. On: the step's turn first.
+        self.set_writer_turn(!on);
+    }
+
+    fn wants_core(&mut self) -> bool {
+        if !self.turns {
+            return false;
+        }
+        let slots = self.tx.capacity().unwrap_or(1);
+        let in_flight = self.tx.len();
+        if self.writer_turn {
+            if in_flight <= slots * TURN_LOW_SLOTS_PER_8 / 8 {
+                self.set_writer_turn(false);
+            }
+        } else if in_flight >= (slots * TURN_HIGH_SLOTS_PER_8 / 8).max(1) {
+            self.set_writer_turn(true);
+        }
+        self.writer_turn
+    }
 }
 
 impl Drop for ChannelSink {
@@ -355,6 +454,8 @@ impl Drop for ChannelSink {
     /// [`LogWriter::finish`] (the writer's own error).
     fn drop(&mut self) {
         let _ = self.send_pending();
+        // The writer must drain the channel and see it closed.
+        self.gate.set(true);
     }
 }
 
@@ -389,11 +490,13 @@ impl LogWriter {
         let (recycle_tx, recycled) = crossbeam_channel::bounded(slots + 2);
         let error: SharedError = Arc::default();
         let thread_error = Arc::clone(&error);
+        let gate = Arc::new(Gate::new());
+        let thread_gate = Arc::clone(&gate);
         let thread = std::thread::Builder::new()
             .name("fruitdem-log".to_string())
             .spawn(move || {
                 let r = WriterState::new(path_buf, file, &options)
-                    .and_then(|w| w.run(&rx, &recycle_tx));
+                    .and_then(|w| w.run(&rx, &recycle_tx, &thread_gate));
                 if let Err(e) = &r {
                     // Set before the receiver is dropped, so a sender that sees the channel
                     // closed finds the writer's own error text.
@@ -408,7 +511,7 @@ impl LogWriter {
             })?;
         Ok(Self {
             path: name,
-            sink: Some(ChannelSink::new(tx, recycled, batch, error)),
+            sink: Some(ChannelSink::new(tx, recycled, batch, error, gate)),
             thread: Some(thread),
         })
     }
@@ -475,6 +578,7 @@ fn unreachable_sink(path: &str) -> ChannelSink {
         Arc::new(Mutex::new(Some(format!(
             "log {path}: writer already finished"
         )))),
+        Arc::new(Gate::new()),
     )
 }
 
@@ -717,13 +821,19 @@ impl WriterState {
         }
     }
 
-    /// The thread body: write every message until the channel closes, then finish the file.
+    /// The thread body: write every message until the channel closes, then finish the file;
+    /// each batch is taken only while `gate` is open (the writer's turn).
     fn run(
         mut self,
         rx: &Receiver<Vec<LogMessage>>,
         recycle: &Sender<Vec<LogMessage>>,
+        gate: &Gate,
     ) -> Result<ThreadOutcome, LogError> {
-        for mut batch in rx.iter() {
+        loop {
+            gate.wait_open();
+            let Ok(mut batch) = rx.recv() else {
+                break;
+            };
             for msg in batch.drain(..) {
                 self.handle(msg)?;
             }

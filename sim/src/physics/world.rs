@@ -1409,8 +1409,7 @@ impl World {
     /// rebuild), so that its threads wait for each other at spin barriers between the steps
     /// instead of going back to the pool and being woken again at every step.
     pub fn step_many(&mut self, k: u64) -> Result<(), Instability> {
-        let n = self.pos.len();
-        if k > 0 && n >= self.parallel_min_apples && self.threads() > 1 {
+        if k > 0 && self.steps_in_parallel() {
             if let Some(pool) = self.ensure_pool() {
                 // The calling thread works on chunk 0 next to the pool's threads; if it is one
                 // of them (stepping inside the pool), the step is a broadcast to them.
@@ -1425,6 +1424,24 @@ impl World {
             self.step_serial()?;
         }
         Ok(())
+    }
+
+    /// [`World::step_many`] on the calling thread alone, whatever [`World::threads`] says: the
+    /// same state and events, bit for bit (they do not depend on the thread count), for a
+    /// caller that leaves the other cores to other work for a while (the log writer's turn,
+    /// `crate::run::WriterTurns`). The pool's threads stay idle meanwhile (rayon's workers go to
+    /// sleep); the next parallel step takes them up again where this one left off.
+    pub fn step_many_serial(&mut self, k: u64) -> Result<(), Instability> {
+        for _ in 0..k {
+            self.step_serial()?;
+        }
+        Ok(())
+    }
+
+    /// Whether [`World::step_many`] runs the parallel step: at least
+    /// [`World::parallel_min_apples`] apples and more than one thread.
+    pub fn steps_in_parallel(&self) -> bool {
+        self.len() >= self.parallel_min_apples && self.threads() > 1
     }
 
     /// The clock of the step that follows step number `steps`.
