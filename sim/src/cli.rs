@@ -219,8 +219,8 @@ struct RunArgs {
     /// its threads are as many as the cores or more, e.g. the default two on two cores), on
     /// (whenever it runs in parallel) or off. With turns the writer waits while the step has
     /// all its threads, and the step runs on one thread while the writer catches up, instead
-    /// of both fighting over the cores (20 s of the bulk bin: the default log cost 2.7 s
-    /// instead of 8.3 s). The log's bytes are the same either way.
+    /// of both fighting over the cores (60 s of the bulk bin with the default log: 54 s
+    /// instead of 72 s). The log's bytes are the same either way.
     #[arg(long, value_name = "WHEN", value_enum, default_value_t = WriterTurnsArg::Auto)]
     writer_turns: WriterTurnsArg,
     /// Where standard error is not a terminal (a file, a pipe, a batch job's output), print a

@@ -93,9 +93,9 @@ impl Default for RunOptions {
 /// `crate::log::TURN_HIGH_SLOTS_PER_8`), [`EventSink::wants_core`] says so, and the next
 /// steps run on one thread, in slices of [`TURN_SLICE_STEPS`], while the writer works on
 /// the freed core, until it has brought the channel down to three-eighths. So both cores
-/// stay busy. On the two-core machine, 20 s of the bulk bin cost 2.7 s more with the
-/// default log than without one, against 8.3 s without turns (BENCHMARKS.md (d) Session
-/// 26). The messages and the log's bytes are the same either way.
+/// stay busy. On the two-core machine, 60 s of the bulk bin with the default v1 log took
+/// 53.5 and 54.0 s with turns, 71.2 and 73.7 s without (BENCHMARKS.md (d) Session 26). The
+/// messages and the log's bytes are the same either way.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum WriterTurns {
     /// Turns when the step runs in parallel on as many threads as the machine has cores

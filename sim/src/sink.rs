@@ -58,6 +58,7 @@ pub trait EventSink {
     fn flush(&mut self) -> Result<(), SinkError> {
         Ok(())
     }
+
     /// Take turns with the simulation's steps (`true`) or not (`false`, the default state):
     /// the simulation asks for turns when its parallel step's threads would leave the sink's
     /// consumer (the log writer thread) no core of its own (`crate::run::WriterTurns`). The

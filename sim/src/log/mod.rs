@@ -120,9 +120,10 @@ impl Default for WriterOptions {
 /// [`SEND_BATCH_MESSAGES`]. Room for the backlog that builds up while the parallel step has
 /// both cores and the writer waits for its turn ([`EventSink::take_turns`]): the bulk bin's
 /// v1 log produces about 12,000 messages (47 batches) per 400 steps, one state interval. A
-/// full channel holds about 20 MB of messages (the peak RSS of 6 s of the bulk bin with turns
-/// went from 27 to 52 MB, BENCHMARKS.md (d) Session 26); one with the writer on a core of its
-/// own (signal3) stays nearly empty. It was 4,096 before Session 26.
+/// full channel holds about 20 MB of messages (with turns the peak RSS of 6 s of the bulk bin
+/// went from 27 to 52 MB, of a whole one from 39 to 64 MB, BENCHMARKS.md (d) Session 26); one
+/// with the writer on a core of its own (signal3) stays nearly empty. It was 4,096 before
+/// Session 26.
 pub const DEFAULT_CHANNEL_CAPACITY: usize = 65_536;
 
 /// With turns on: the writer gets its turn once the channel holds this many eighths of its
