@@ -10,7 +10,7 @@ use fruitdem_sim::log::{LogFormat, LogWriter, WriterOptions, DEFAULT_CHANNEL_CAP
 use fruitdem_sim::physics::world::DEFAULT_PARALLEL_MIN_APPLES;
 use fruitdem_sim::progress;
 use fruitdem_sim::run::{
-    run_with_options, Progress, RunControl, RunOptions, RunReport, SimError, WriterTurns,
+    cores, run_with_options, Progress, RunControl, RunOptions, RunReport, SimError, WriterTurns,
 };
 use fruitdem_sim::scenario::{self, Scenario};
 use fruitdem_sim::sink::NullSink;
@@ -309,12 +309,6 @@ fn threads_beside_writer() -> usize {
 /// writer, as before: that was not measured (no such machine).
 fn log_threads(cores: usize) -> usize {
     cores.saturating_sub(1).max(2).min(cores.max(1))
-}
-
-/// The machine's cores (as the standard library counts them: affinity and cgroup quotas
-/// included), at least 1.
-fn cores() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
 /// The warning for `runs` runs at once whose parallel steps each use `threads` threads, when

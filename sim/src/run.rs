@@ -121,6 +121,13 @@ impl WriterTurns {
     }
 }
 
+/// The machine's cores (as the standard library counts them: affinity and cgroup quotas
+/// included), at least 1: what [`WriterTurns::Auto`] and the CLI's default thread counts
+/// compare with.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
 /// Steps per call of [`World::step_many_serial`] while the writer has its turn **(ours)**:
 /// 50 steps of the 2,000-apple bulk bin take about 4 ms on one thread, so the step takes
 /// back both cores soon after the writer has caught up (with whole state intervals of 400
@@ -390,11 +397,10 @@ pub fn run_with_options(
     world
         .set_threads(options.threads)
         .map_err(|e| SimError::Setup(format!("cannot start {:?} threads: {e}", options.threads)))?;
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     sink.take_turns(options.writer_turns.applies(
         world.steps_in_parallel(),
         world.threads(),
-        cores,
+        cores(),
     ));
     let settle = scenario.apples.random.is_some();
     let st = &scenario.time.settling;

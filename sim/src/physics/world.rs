@@ -1420,10 +1420,7 @@ impl World {
                 }
             }
         }
-        for _ in 0..k {
-            self.step_serial()?;
-        }
-        Ok(())
+        self.step_many_serial(k)
     }
 
     /// [`World::step_many`] on the calling thread alone, whatever [`World::threads`] says: the
