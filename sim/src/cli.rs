@@ -938,6 +938,14 @@ fn print_summary(
                 st.chunks
             );
             let _ = writeln!(e, "channel       blocked {:.3} s", st.blocked_s);
+            if let Some(cpu_s) = st.writer_cpu_s {
+                let share = if wall_s > 0.0 { cpu_s / wall_s } else { 0.0 };
+                let _ = writeln!(
+                    e,
+                    "writer        {cpu_s:.2} s of CPU on its thread, {:.0} % of one core",
+                    100.0 * share
+                );
+            }
         }
         _ => {
             let _ = writeln!(e, "log           off (--no-log)");

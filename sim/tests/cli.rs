@@ -251,6 +251,18 @@ fn drop_run_writes_a_log_under_the_default_name() {
     ] {
         assert!(e.contains(needle), "summary lacks {needle}: {e}");
     }
+    if cfg!(target_os = "linux") {
+        // The writer thread's CPU time, which Linux tells: a number of seconds and its share.
+        let line = e
+            .lines()
+            .find(|l| l.starts_with("writer        "))
+            .unwrap_or_else(|| panic!("no writer CPU line: {e}"));
+        let cpu_s: f64 = line.split_whitespace().nth(1).unwrap().parse().unwrap();
+        assert!(
+            cpu_s >= 0.0 && line.contains("s of CPU on its thread"),
+            "{line}"
+        );
+    }
     // The default name now exists: a second run is refused.
     let o = run_in(dir.path(), &["--preset", "drop"]);
     assert_eq!(o.status.code(), Some(2));
@@ -297,6 +309,11 @@ fn short_shaking_run_and_no_log() {
     let o = run_in(dir.path(), &["--preset", "drop", "--no-log"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(stderr(&o).contains("--no-log"));
+    assert!(
+        !stderr(&o).contains("of CPU on its thread"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(files_in(dir.path()), vec!["again.mcap", "s1.mcap"]);
 }
 

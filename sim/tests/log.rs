@@ -562,6 +562,70 @@ fn channel_capacity_1_and_4096_give_identical_bytes() {
     }
 }
 
+/// This thread's CPU time (s), read here from Linux's `/proc/thread-self/schedstat`
+/// independently of the writer's own reading.
+#[cfg(target_os = "linux")]
+fn own_thread_cpu_s() -> f64 {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap();
+    let ns: u64 = text.split_whitespace().next().unwrap().parse().unwrap();
+    ns as f64 * 1e-9
+}
+
+/// The writer reports its own thread's CPU time: more than nothing, no more than the wall
+/// time it lived, and not the sending thread's, which burns 0.4 s of CPU while the writer
+/// waits for its first message.
+#[cfg(target_os = "linux")]
+#[test]
+fn the_writer_reports_the_cpu_time_of_its_own_thread() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cpu.mcap");
+    let msgs = synthetic(20, 400, 5);
+    let started = std::time::Instant::now();
+    let mut w = LogWriter::create(&path, true, WriterOptions::default()).expect("create log");
+    let burn_until = own_thread_cpu_s() + 0.4;
+    let mut x = 1u64;
+    while own_thread_cpu_s() < burn_until {
+        for _ in 0..10_000 {
+            x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+        }
+    }
+    std::hint::black_box(x);
+    for m in &msgs {
+        w.sink().send(m.clone()).expect("send");
+    }
+    let stats = w.finish().expect("finish");
+    let lived_s = started.elapsed().as_secs_f64();
+    let cpu_s = stats.writer_cpu_s.expect("Linux tells a thread's CPU time");
+    assert!(cpu_s > 0.0, "writer CPU {cpu_s} s");
+    assert!(
+        cpu_s <= lived_s,
+        "writer CPU {cpu_s} s over its {lived_s} s of life"
+    );
+    assert!(
+        cpu_s < 0.2,
+        "writer CPU {cpu_s} s includes the sender's 0.4 s (a process-wide or wrong thread's time)"
+    );
+    // The same messages at zstd level 19 make the writer thread itself work many times more
+    // than at level 1 (zstd's slowest levels against its fastest), and so its CPU time.
+    let cpu_at = |level: i32| {
+        let opts = WriterOptions {
+            zstd_level: level,
+            ..WriterOptions::default()
+        };
+        let s = write_log(&path, &msgs, opts);
+        (s.writer_cpu_s.expect("Linux"), s.file_bytes)
+    };
+    let (fast, fast_bytes) = cpu_at(1);
+    let (slow, slow_bytes) = cpu_at(19);
+    eprintln!(
+        "writer CPU: level 1 {fast:.4} s ({fast_bytes} B), level 19 {slow:.4} s ({slow_bytes} B)"
+    );
+    assert!(
+        slow > 3.0 * fast,
+        "writer CPU at zstd 19 {slow} s against {fast} s at zstd 1"
+    );
+}
+
 /// Sends `msgs` to a writer on a channel of 8 batches with turns on (`take_turns(true)`),
 /// never asking `wants_core`, on a thread of its own; the file's bytes, or `None` if that did
 /// not end within a minute.

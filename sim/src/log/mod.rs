@@ -168,6 +168,10 @@ pub struct WriterStats {
     pub chunks: u64,
     /// Per topic, in channel id order.
     pub topics: Vec<TopicStats>,
+    /// CPU time the writer thread used, from its start to the end of the file (s): what the
+    /// log costs in CPU, besides the simulation thread's sends. `None` where the system does
+    /// not tell a thread's CPU time (it is read from Linux's `/proc/thread-self/schedstat`).
+    pub writer_cpu_s: Option<f64>,
 }
 
 /// Error of the log writer, naming the file.
@@ -552,6 +556,7 @@ impl LogWriter {
             blocked_s,
             chunks: outcome.chunks,
             topics: outcome.topics,
+            writer_cpu_s: outcome.cpu_s,
         })
     }
 }
@@ -649,6 +654,16 @@ struct ThreadOutcome {
     file_bytes: u64,
     chunks: u64,
     topics: Vec<TopicStats>,
+    cpu_s: Option<f64>,
+}
+
+/// CPU time the calling thread has used so far (s): the first field of Linux's
+/// `/proc/thread-self/schedstat`, the nanoseconds the thread ran on a CPU. `None` where that
+/// file does not exist (other systems) or does not parse.
+fn thread_cpu_s() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: u64 = text.split_whitespace().next()?.parse().ok()?;
+    Some(ns as f64 * 1e-9)
 }
 
 /// Everything the writer thread owns.
@@ -1064,6 +1079,7 @@ impl WriterState {
             file_bytes,
             chunks,
             topics,
+            cpu_s: thread_cpu_s(),
         })
     }
 }

@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# What the event log costs a run (issue 5's goal: at most 5 % against --no-log), by log format:
+# rounds of the same run with --no-log, the default v1 log and --log-format v2 --zstd-level 1,
+# in an order that rotates from round to round (the host's speed drifts between minutes, so
+# only runs of the same round compare). Prints, per run, the wall and CPU time (user + sys of
+# every thread), the log writer thread's own CPU time and the steps that ran on one thread
+# during the writer's turns (both from the run's summary), and the wall-time ratio to the
+# round's --no-log run; then the median ratio of each format.
+#
+#   scripts/log_cost.sh [OUT_DIR]        (default /tmp/fruitdem-log-cost)
+#
+# Environment: PRESET (default bulk_bin), DURATION_S (default 20, shaking after the settling),
+# ROUNDS (default 3), EXTRA (more flags for every run, e.g. "--threads 1"), SIM (the binary;
+# default: built here with cargo, CARGO_TARGET_DIR as for cargo).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${1:-/tmp/fruitdem-log-cost}
+PRESET=${PRESET:-bulk_bin}
+DURATION_S=${DURATION_S:-20}
+ROUNDS=${ROUNDS:-3}
+EXTRA=${EXTRA:-}
+mkdir -p "$OUT"
+if [ -z "${SIM:-}" ]; then
+  cargo build --release -q -p fruitdem-sim
+  SIM="${CARGO_TARGET_DIR:-target}/release/fruitdem-sim"
+fi
+
+echo "# machine: $(nproc) cores, $(lscpu | sed -n 's/^Model name: *//p'), load average: $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "# commit: $(git rev-parse --short HEAD 2>/dev/null || echo unknown); $PRESET, $DURATION_S s of shaking, $ROUNDS rounds, extra flags: ${EXTRA:-none}"
+
+names=(no-log v1 v2-zstd1)
+flags=("--no-log" "--out $OUT/log.mcap --force" "--out $OUT/log.mcap --force --log-format v2 --zstd-level 1")
+declare -A ratios
+for r in $(seq 1 "$ROUNDS"); do
+  declare -A wall=()
+  for k in 0 1 2; do
+    i=$(( (k + r - 1) % 3 ))
+    # shellcheck disable=SC2086 # the flags are words on purpose
+    /usr/bin/time -f "time %e %U %S %M" -o "$OUT/time.txt" \
+      "$SIM" --preset "$PRESET" --duration-s "$DURATION_S" --progress-every-s 1e9 \
+      ${flags[$i]} $EXTRA 2> "$OUT/summary.txt" > /dev/null
+    read -r _ w u s m < "$OUT/time.txt"
+    writer=$(sed -n 's/^writer *\([0-9.]*\) s of CPU.*/\1/p' "$OUT/summary.txt")
+    turns=$(sed -n 's/^writer turns *\([0-9]*\) of.*/\1/p' "$OUT/summary.txt")
+    wall[$i]=$w
+    printf 'round %s %-9s wall_s %7.2f cpu_s %7.2f writer_cpu_s %6s turn_steps %8s peak_rss_mb %6.1f\n' \
+      "$r" "${names[$i]}" "$w" "$(echo "$u + $s" | bc -l)" "${writer:--}" "${turns:-0}" \
+      "$(echo "$m / 1024" | bc -l)"
+  done
+  for i in 1 2; do
+    q=$(echo "${wall[$i]} / ${wall[0]}" | bc -l)
+    ratios[$i]="${ratios[$i]:-} $q"
+    printf 'round %s %-9s ratio to --no-log %.3f\n' "$r" "${names[$i]}" "$q"
+  done
+  unset wall
+done
+rm -f "$OUT/log.mcap"
+for i in 1 2; do
+  # shellcheck disable=SC2086
+  med=$(printf '%s\n' ${ratios[$i]} | sort -g | awk '{a[NR]=$1} END {print (NR % 2) ? a[(NR+1)/2] : (a[NR/2] + a[NR/2+1]) / 2}')
+  printf 'median %-9s ratio to --no-log %.3f (%s rounds)\n' "${names[$i]}" "$med" "$ROUNDS"
+done
