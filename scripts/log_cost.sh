@@ -12,6 +12,9 @@
 # Environment: PRESET (default bulk_bin), DURATION_S (default 20, shaking after the settling),
 # ROUNDS (default 3), EXTRA (more flags for every run, e.g. "--threads 1"), SIM (the binary;
 # default: built here with cargo, CARGO_TARGET_DIR as for cargo).
+# Short runs understate the cost of the shaking: the event rate of bulk_bin grows over its
+# first minutes of shaking (BENCHMARKS.md Session 28: v1 +12 % over 10 s against +33-41 % over
+# 120 s and +47-49 % over whole runs), so use DURATION_S=120 or more for that.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-/tmp/fruitdem-log-cost}
