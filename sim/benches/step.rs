@@ -24,30 +24,15 @@ use fruitdem_sim::scenario::*;
 use fruitdem_sim::sink::NullSink;
 use std::time::Instant;
 
-/// CPU time on Linux (s), 0 elsewhere: of the calling thread (`/proc/thread-self/schedstat`),
-/// or with `all_threads` the sum over the process's live threads (`/proc/self/task/*/schedstat`;
-/// use it only while the threads measured stay alive). Reported next to wall time because the
-/// machine is shared and wall time includes waiting for a core.
+/// CPU time on Linux (s), 0 elsewhere: of the calling thread, or with `all_threads` the sum
+/// over the process's live threads (use it only while the threads measured stay alive).
 fn cpu_s(all_threads: bool) -> f64 {
-    let first = |t: String| {
-        t.split_whitespace()
-            .next()
-            .and_then(|x| x.parse::<f64>().ok())
-            .map(|ns| ns * 1e-9)
-    };
-    if !all_threads {
-        return std::fs::read_to_string("/proc/thread-self/schedstat")
-            .ok()
-            .and_then(first)
-            .unwrap_or(0.0);
+    if all_threads {
+        fruitdem_sim::cpu::live_threads_cpu_s()
+    } else {
+        fruitdem_sim::cpu::thread_cpu_s()
     }
-    let Ok(dir) = std::fs::read_dir("/proc/self/task") else {
-        return 0.0;
-    };
-    dir.filter_map(|e| e.ok())
-        .filter_map(|e| std::fs::read_to_string(e.path().join("schedstat")).ok())
-        .filter_map(first)
-        .sum()
+    .unwrap_or(0.0)
 }
 
 fn scenario(count: u32, duration_s: f64) -> Scenario {

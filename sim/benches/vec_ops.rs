@@ -7,23 +7,16 @@
 //! Cundall–Strack spring rotated into the tangent plane, Coulomb cap, torque arm) followed by
 //! the orientation update q ← exp(φ/2)⊗q and a body-frame rotation — is written once with the
 //! helpers and once with nalgebra's methods, run over the same random contacts, and timed (CPU
-//! time from /proc/self/schedstat). The two results are compared: the kernel sums must agree
-//! to rounding.
+//! time of the thread, `fruitdem_sim::cpu::thread_cpu_s`). The two results are compared: the
+//! kernel sums must agree to rounding.
 use fruitdem_sim::physics::vec::{inverse_rotate, rotated_by};
 use fruitdem_sim::physics::{Quat, V3};
 use nalgebra::{Quaternion, Unit};
 use std::hint::black_box;
 
+/// This thread's CPU time (s), 0 where the system does not tell.
 fn cpu_s() -> f64 {
-    std::fs::read_to_string("/proc/self/schedstat")
-        .ok()
-        .and_then(|t| {
-            t.split_whitespace()
-                .next()
-                .and_then(|x| x.parse::<f64>().ok())
-        })
-        .map(|ns| ns * 1e-9)
-        .unwrap_or(0.0)
+    fruitdem_sim::cpu::thread_cpu_s().unwrap_or(0.0)
 }
 
 /// A small deterministic generator (xorshift64*), values in [-1, 1).

@@ -8,9 +8,11 @@
 //! - [`log`]: the MCAP writer thread behind a bounded channel;
 //! - [`run`]: drives a scenario from placement through settling and shaking into a sink;
 //! - [`sweep`]: many runs side by side, each to its own log, with a manifest;
-//! - [`progress`]: the text of progress lines for runs and sweeps.
+//! - [`progress`]: the text of progress lines for runs and sweeps;
+//! - [`cpu`]: CPU time of threads (Linux), for run summaries and benchmarks.
 #![warn(missing_docs)]
 
+pub mod cpu;
 pub mod log;
 pub mod physics;
 pub mod progress;

@@ -657,15 +657,6 @@ struct ThreadOutcome {
     cpu_s: Option<f64>,
 }
 
-/// CPU time the calling thread has used so far (s): the first field of Linux's
-/// `/proc/thread-self/schedstat`, the nanoseconds the thread ran on a CPU. `None` where that
-/// file does not exist (other systems) or does not parse.
-fn thread_cpu_s() -> Option<f64> {
-    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    let ns: u64 = text.split_whitespace().next()?.parse().ok()?;
-    Some(ns as f64 * 1e-9)
-}
-
 /// Everything the writer thread owns.
 struct WriterState {
     path: PathBuf,
@@ -1079,7 +1070,7 @@ impl WriterState {
             file_bytes,
             chunks,
             topics,
-            cpu_s: thread_cpu_s(),
+            cpu_s: crate::cpu::thread_cpu_s(),
         })
     }
 }
