@@ -4,8 +4,11 @@
 # in an order that rotates from round to round (the host's speed drifts between minutes, so
 # only runs of the same round compare). Prints, per run, the wall and CPU time (user + sys of
 # every thread), the log writer thread's own CPU time and the steps that ran on one thread
-# during the writer's turns (both from the run's summary), and the wall-time ratio to the
-# round's --no-log run; then the median ratio of each format.
+# during the writer's turns, what those turns cost the run measured within the run (the
+# summary's `turn cost`: the turn steps' extra time over parallel steps of the same run, as a
+# percentage of the shaking's steps), and the wall-time ratio to the round's --no-log run;
+# then the median ratio of each format. The turn cost is the steadier figure: the wall-time
+# ratio also carries the host's drift between the two runs (BENCHMARKS.md Session 29).
 #
 #   scripts/log_cost.sh [OUT_DIR]        (default /tmp/fruitdem-log-cost)
 #
@@ -13,8 +16,9 @@
 # ROUNDS (default 3), EXTRA (more flags for every run, e.g. "--threads 1"), SIM (the binary;
 # default: built here with cargo, CARGO_TARGET_DIR as for cargo).
 # Short runs understate the cost of the shaking: the event rate of bulk_bin grows over its
-# first minutes of shaking (BENCHMARKS.md Session 28: v1 +12 % over 10 s against +33-41 % over
-# 120 s and +47-49 % over whole runs), so use DURATION_S=120 or more for that.
+# first minutes of shaking (BENCHMARKS.md Sessions 28-29: the v1 log's turns cost 12.8-15.1 %
+# over 120 s of shaking and 16.4 % over a whole run, the writer's CPU per step grows from
+# 25-43 us in the first 10 s to 52 us), so use DURATION_S=120 or more for that.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-/tmp/fruitdem-log-cost}
@@ -45,10 +49,11 @@ for r in $(seq 1 "$ROUNDS"); do
     read -r _ w u s m < "$OUT/time.txt"
     writer=$(sed -n 's/^writer *\([0-9.]*\) s of CPU.*/\1/p' "$OUT/summary.txt")
     turns=$(sed -n 's/^writer turns *\([0-9]*\) of.*/\1/p' "$OUT/summary.txt")
+    cost=$(sed -n 's/^turn cost *-\?[0-9.]* s (\(-\?[0-9.]*\) %.*/\1/p' "$OUT/summary.txt")
     wall[$i]=$w
-    printf 'round %s %-9s wall_s %7.2f cpu_s %7.2f writer_cpu_s %6s turn_steps %8s peak_rss_mb %6.1f\n' \
+    printf 'round %s %-9s wall_s %7.2f cpu_s %7.2f writer_cpu_s %6s turn_steps %8s turn_cost_pct %5s peak_rss_mb %6.1f\n' \
       "$r" "${names[$i]}" "$w" "$(echo "$u + $s" | bc -l)" "${writer:--}" "${turns:-0}" \
-      "$(echo "$m / 1024" | bc -l)"
+      "${cost:--}" "$(echo "$m / 1024" | bc -l)"
   done
   for i in 1 2; do
     q=$(echo "${wall[$i]} / ${wall[0]}" | bc -l)

@@ -921,6 +921,9 @@ fn print_summary(
             r.writer_turn_steps, r.steps
         );
     }
+    if let Some(line) = turn_cost_line(&r.shaking_step_times) {
+        let _ = writeln!(e, "{line}");
+    }
     let _ = writeln!(
         e,
         "wall time     {:.2} s ({:.1}× real time, run loop {:.2} s)",
@@ -951,6 +954,21 @@ fn print_summary(
             let _ = writeln!(e, "log           off (--no-log)");
         }
     }
+}
+
+/// The summary's line on what the writer's turns cost the shaking, measured within the run
+/// ([`fruitdem_sim::run::StepTimes`]); `None` without steps of both kinds to compare.
+fn turn_cost_line(t: &fruitdem_sim::run::StepTimes) -> Option<String> {
+    let (cost, frac) = (t.turn_cost_s()?, t.turn_cost_fraction()?);
+    Some(format!(
+        "turn cost     {cost:.2} s ({:.1} % of the shaking's steps): {} steps in turns at {:.1} \
+         µs, {} in parallel at {:.1} µs",
+        100.0 * frac,
+        t.turn_steps,
+        1e6 * t.turn_s / t.turn_steps as f64,
+        t.parallel_steps,
+        1e6 * t.parallel_s / t.parallel_steps as f64
+    ))
 }
 
 /// The base scenarios of a sweep or study.
@@ -1172,6 +1190,28 @@ fn cmd_batch(
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_turn_cost_line_gives_the_extra_time_of_the_turn_steps() {
+        // 300 parallel steps at 100 µs, 100 in turns at 160 µs: 6 ms, 15 % of 40 ms.
+        let t = fruitdem_sim::run::StepTimes {
+            parallel_steps: 300,
+            parallel_s: 0.030,
+            turn_steps: 100,
+            turn_s: 0.016,
+        };
+        assert_eq!(
+            super::turn_cost_line(&t).unwrap(),
+            "turn cost     0.01 s (15.0 % of the shaking's steps): 100 steps in turns at 160.0 \
+             µs, 300 in parallel at 100.0 µs"
+        );
+        let no_parallel = fruitdem_sim::run::StepTimes {
+            parallel_steps: 0,
+            parallel_s: 0.0,
+            ..t
+        };
+        assert_eq!(super::turn_cost_line(&no_parallel), None);
+    }
+
     use super::*;
 
     fn options(args: &[&str]) -> RunOptions {

@@ -163,6 +163,47 @@ pub struct RunReport {
     pub reorders: u64,
     /// Steps run on one thread while the log writer had its turn ([`WriterTurns`]).
     pub writer_turn_steps: u64,
+    /// Wall time of the shaking's steps on the parallel step, by kind: what the writer's
+    /// turns cost the run ([`StepTimes::turn_cost_s`]).
+    pub shaking_step_times: StepTimes,
+}
+
+/// Wall time of the steps of a run's shaking phase that ran on the parallel step, split into
+/// the steps run on one thread in the log writer's turns ([`WriterTurns`]) and those run in
+/// parallel between them. The host's speed drifts from minute to minute, so the cost of the
+/// turns is measured within the run, not against another run: each step in a turn took
+/// (time per turn step − time per parallel step) longer than it would have in parallel.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepTimes {
+    /// Steps run in parallel, outside the writer's turns.
+    pub parallel_steps: u64,
+    /// Their wall time (s).
+    pub parallel_s: f64,
+    /// Steps run on one thread in the writer's turns.
+    pub turn_steps: u64,
+    /// Their wall time (s).
+    pub turn_s: f64,
+}
+
+impl StepTimes {
+    /// What the turns cost (s): `turn_steps` × (time per turn step − time per parallel
+    /// step). `None` without steps of both kinds to compare.
+    pub fn turn_cost_s(&self) -> Option<f64> {
+        if self.turn_steps == 0 || self.parallel_steps == 0 {
+            return None;
+        }
+        let parallel = self.parallel_s / self.parallel_steps as f64;
+        Some(self.turn_s - self.turn_steps as f64 * parallel)
+    }
+
+    /// [`StepTimes::turn_cost_s`] as a fraction of the time all these steps would have taken
+    /// in parallel.
+    pub fn turn_cost_fraction(&self) -> Option<f64> {
+        let cost = self.turn_cost_s()?;
+        let parallel = self.parallel_s / self.parallel_steps as f64;
+        let all = (self.turn_steps + self.parallel_steps) as f64 * parallel;
+        (all > 0.0).then(|| cost / all)
+    }
 }
 
 /// Why a run stopped early.
@@ -487,12 +528,25 @@ pub fn run_with_options(
                 });
             phase_steps_left -= batch;
         }
+        // Only the shaking's steps on the parallel step are timed by kind (two clock readings
+        // per call of up to `MAX_STEPS_PER_CALL` steps, or `TURN_SLICE_STEPS` in a turn).
+        let timed = (shaking_start.is_some() && world.steps_in_parallel()).then(Instant::now);
         let res = if writer_turn {
             report.writer_turn_steps += batch;
             world.step_many_serial(batch)
         } else {
             world.step_many(batch)
         };
+        if let Some(t0) = timed {
+            let (s, t) = (t0.elapsed().as_secs_f64(), &mut report.shaking_step_times);
+            if writer_turn {
+                t.turn_steps += batch;
+                t.turn_s += s;
+            } else {
+                t.parallel_steps += batch;
+                t.parallel_s += s;
+            }
+        }
         drain(&mut world, sink)?;
         if let Err(e) = res {
             failure = Some(SimError::Unstable {
@@ -623,4 +677,40 @@ fn start_shaking(
         time_s: world.time_s,
         kinetic_energy_j: world.kinetic_energy_j(),
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::StepTimes;
+
+    #[test]
+    fn the_turns_cost_what_their_steps_took_beyond_parallel_ones() {
+        // 300 parallel steps at 100 µs, 100 steps in turns at 160 µs: the turns cost
+        // 100 × 60 µs = 6 ms, of the 400 × 100 µs = 40 ms the steps would take in parallel.
+        let t = StepTimes {
+            parallel_steps: 300,
+            parallel_s: 0.030,
+            turn_steps: 100,
+            turn_s: 0.016,
+        };
+        assert!((t.turn_cost_s().unwrap() - 0.006).abs() < 1e-12);
+        assert!((t.turn_cost_fraction().unwrap() - 0.15).abs() < 1e-12);
+        // Turns that ran as fast as the parallel steps cost nothing.
+        let free = StepTimes { turn_s: 0.010, ..t };
+        assert!(free.turn_cost_s().unwrap().abs() < 1e-12);
+        // Without one kind of step there is nothing to compare.
+        let no_turns = StepTimes {
+            turn_steps: 0,
+            turn_s: 0.0,
+            ..t
+        };
+        assert_eq!(no_turns.turn_cost_s(), None);
+        assert_eq!(no_turns.turn_cost_fraction(), None);
+        let all_turns = StepTimes {
+            parallel_steps: 0,
+            parallel_s: 0.0,
+            ..t
+        };
+        assert_eq!(all_turns.turn_cost_s(), None);
+    }
 }

@@ -8,7 +8,7 @@
 use fruitdem_sim::log::{LogWriter, WriterOptions, SEND_BATCH_MESSAGES};
 use fruitdem_sim::physics::{AppleInit, World};
 use fruitdem_sim::run::{
-    initial_apples, run_with_options, RunControl, RunOptions, RunReport, WriterTurns,
+    initial_apples, run_with_options, RunControl, RunOptions, RunReport, StepTimes, WriterTurns,
 };
 use fruitdem_sim::scenario::*;
 use fruitdem_sim::sink::{LogMessage, VecSink};
@@ -616,6 +616,34 @@ fn taking_turns_with_the_writer_changes_no_byte() {
     );
     assert!(on == off, "turns changed the log");
     assert!(serial == off, "the serial step's log differs");
+
+    // The shaking's steps on the parallel step are timed by kind: every one of them once.
+    let shaking = |r: &RunReport| r.steps - (r.shaking_start_s.unwrap() / 1e-4).round() as u64;
+    let t_on = r_on.shaking_step_times;
+    assert!(t_on.turn_steps > 0 && t_on.parallel_steps > 0, "{t_on:?}");
+    assert_eq!(
+        t_on.turn_steps + t_on.parallel_steps,
+        shaking(&r_on),
+        "{t_on:?}"
+    );
+    assert!(t_on.turn_steps <= r_on.writer_turn_steps, "{t_on:?}");
+    assert!(t_on.turn_s > 0.0 && t_on.parallel_s > 0.0, "{t_on:?}");
+    assert!(
+        t_on.turn_s + t_on.parallel_s <= r_on.wall_time_s,
+        "{t_on:?}"
+    );
+    assert!(t_on.turn_cost_s().is_some(), "{t_on:?}");
+    let t_off = r_off.shaking_step_times;
+    assert_eq!(
+        (t_off.turn_steps, t_off.parallel_steps),
+        (0, shaking(&r_off))
+    );
+    assert_eq!(t_off.turn_cost_s(), None, "no turns, no cost");
+    assert_eq!(
+        r_serial.shaking_step_times,
+        StepTimes::default(),
+        "the serial step is not the parallel step's to time"
+    );
 }
 
 #[test]
