@@ -10,7 +10,8 @@ use fruitdem_sim::log::{LogFormat, LogWriter, WriterOptions, DEFAULT_CHANNEL_CAP
 use fruitdem_sim::physics::world::DEFAULT_PARALLEL_MIN_APPLES;
 use fruitdem_sim::progress;
 use fruitdem_sim::run::{
-    cores, run_with_options, Progress, RunControl, RunOptions, RunReport, SimError, WriterTurns,
+    cores, run_with_options, Progress, RunControl, RunOptions, RunReport, SimError, StepTimes,
+    WriterTurns,
 };
 use fruitdem_sim::scenario::{self, Scenario};
 use fruitdem_sim::sink::NullSink;
@@ -957,17 +958,18 @@ fn print_summary(
 }
 
 /// The summary's line on what the writer's turns cost the shaking, measured within the run
-/// ([`fruitdem_sim::run::StepTimes`]); `None` without steps of both kinds to compare.
-fn turn_cost_line(t: &fruitdem_sim::run::StepTimes) -> Option<String> {
+/// ([`StepTimes`]); `None` without steps of both kinds to compare.
+fn turn_cost_line(t: &StepTimes) -> Option<String> {
+    let (turn, parallel) = t.per_step_s()?;
     let (cost, frac) = (t.turn_cost_s()?, t.turn_cost_fraction()?);
     Some(format!(
         "turn cost     {cost:.2} s ({:.1} % of the shaking's steps): {} steps in turns at {:.1} \
          µs, {} in parallel at {:.1} µs",
         100.0 * frac,
         t.turn_steps,
-        1e6 * t.turn_s / t.turn_steps as f64,
+        1e6 * turn,
         t.parallel_steps,
-        1e6 * t.parallel_s / t.parallel_steps as f64
+        1e6 * parallel
     ))
 }
 
@@ -1190,29 +1192,29 @@ fn cmd_batch(
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     #[test]
     fn the_turn_cost_line_gives_the_extra_time_of_the_turn_steps() {
         // 300 parallel steps at 100 µs, 100 in turns at 160 µs: 6 ms, 15 % of 40 ms.
-        let t = fruitdem_sim::run::StepTimes {
+        let t = StepTimes {
             parallel_steps: 300,
             parallel_s: 0.030,
             turn_steps: 100,
             turn_s: 0.016,
         };
         assert_eq!(
-            super::turn_cost_line(&t).unwrap(),
+            turn_cost_line(&t).unwrap(),
             "turn cost     0.01 s (15.0 % of the shaking's steps): 100 steps in turns at 160.0 \
              µs, 300 in parallel at 100.0 µs"
         );
-        let no_parallel = fruitdem_sim::run::StepTimes {
+        let no_parallel = StepTimes {
             parallel_steps: 0,
             parallel_s: 0.0,
             ..t
         };
-        assert_eq!(super::turn_cost_line(&no_parallel), None);
+        assert_eq!(turn_cost_line(&no_parallel), None);
     }
-
-    use super::*;
 
     fn options(args: &[&str]) -> RunOptions {
         let cli = Cli::try_parse_from(std::iter::once("fruitdem-sim").chain(args.iter().copied()))

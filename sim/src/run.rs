@@ -186,23 +186,34 @@ pub struct StepTimes {
 }
 
 impl StepTimes {
+    /// Wall time per step (s) of the steps in turns and of the parallel steps; `None`
+    /// without steps of both kinds to compare.
+    pub fn per_step_s(&self) -> Option<(f64, f64)> {
+        (self.turn_steps > 0 && self.parallel_steps > 0).then(|| {
+            (
+                self.turn_s / self.turn_steps as f64,
+                self.parallel_s / self.parallel_steps as f64,
+            )
+        })
+    }
+
     /// What the turns cost (s): `turn_steps` × (time per turn step − time per parallel
     /// step). `None` without steps of both kinds to compare.
     pub fn turn_cost_s(&self) -> Option<f64> {
-        if self.turn_steps == 0 || self.parallel_steps == 0 {
-            return None;
-        }
-        let parallel = self.parallel_s / self.parallel_steps as f64;
-        Some(self.turn_s - self.turn_steps as f64 * parallel)
+        let (turn, parallel) = self.per_step_s()?;
+        Some(self.turn_steps as f64 * (turn - parallel))
     }
 
     /// [`StepTimes::turn_cost_s`] as a fraction of the time all these steps would have taken
     /// in parallel.
     pub fn turn_cost_fraction(&self) -> Option<f64> {
-        let cost = self.turn_cost_s()?;
-        let parallel = self.parallel_s / self.parallel_steps as f64;
+        let (_, parallel) = self.per_step_s()?;
         let all = (self.turn_steps + self.parallel_steps) as f64 * parallel;
-        (all > 0.0).then(|| cost / all)
+        if all > 0.0 {
+            Some(self.turn_cost_s()? / all)
+        } else {
+            None
+        }
     }
 }
 
