@@ -7,8 +7,10 @@
 //! Modules:
 //! - `interrupt`: SIGINT/SIGTERM during a long run leaves a valid log whose RunSummary says
 //!   interrupted; exit code 130.
+//! - `layout`: each Foxglove layout names only topics, frames and fields its log format holds.
 //! - `rerun`: the scenario recorded in a log has the overrides and re-runs byte-identically.
 mod interrupt;
+mod layout;
 mod rerun;
 
 use std::path::PathBuf;
