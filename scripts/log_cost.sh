@@ -6,7 +6,9 @@
 # every thread), the log writer thread's own CPU time and the steps that ran on one thread
 # during the writer's turns, what those turns cost the run measured within the run (the
 # summary's `turn cost`: the turn steps' extra time over parallel steps of the same run, as a
-# percentage of the shaking's steps), and the wall-time ratio to the round's --no-log run;
+# percentage of the shaking's steps), the time per parallel step of the shaking (the
+# summary's `turn cost` or `step time` line: how fast the host ran each run, since the log
+# does not slow the parallel steps down), and the wall-time ratio to the round's --no-log run;
 # then the median ratio of each format. The turn cost is the steadier figure: the wall-time
 # ratio also carries the host's drift between the two runs (BENCHMARKS.md Session 29).
 #
@@ -50,10 +52,11 @@ for r in $(seq 1 "$ROUNDS"); do
     writer=$(sed -n 's/^writer *\([0-9.]*\) s of CPU.*/\1/p' "$OUT/summary.txt")
     turns=$(sed -n 's/^writer turns *\([0-9]*\) of.*/\1/p' "$OUT/summary.txt")
     cost=$(sed -n 's/^turn cost *-\?[0-9.]* s (\(-\?[0-9.]*\) %.*/\1/p' "$OUT/summary.txt")
+    par=$(sed -n 's/^\(turn cost\|step time\) .* in parallel at \([0-9.]*\) µs.*/\2/p' "$OUT/summary.txt")
     wall[$i]=$w
-    printf 'round %s %-9s wall_s %7.2f cpu_s %7.2f writer_cpu_s %6s turn_steps %8s turn_cost_pct %5s peak_rss_mb %6.1f\n' \
+    printf 'round %s %-9s wall_s %7.2f cpu_s %7.2f writer_cpu_s %6s turn_steps %8s turn_cost_pct %5s parallel_step_us %6s peak_rss_mb %6.1f\n' \
       "$r" "${names[$i]}" "$w" "$(echo "$u + $s" | bc -l)" "${writer:--}" "${turns:-0}" \
-      "${cost:--}" "$(echo "$m / 1024" | bc -l)"
+      "${cost:--}" "${par:--}" "$(echo "$m / 1024" | bc -l)"
   done
   for i in 1 2; do
     q=$(echo "${wall[$i]} / ${wall[0]}" | bc -l)

@@ -922,7 +922,7 @@ fn print_summary(
             r.writer_turn_steps, r.steps
         );
     }
-    if let Some(line) = turn_cost_line(&r.shaking_step_times) {
+    if let Some(line) = step_time_line(&r.shaking_step_times) {
         let _ = writeln!(e, "{line}");
     }
     let _ = writeln!(
@@ -957,10 +957,19 @@ fn print_summary(
     }
 }
 
-/// The summary's line on what the writer's turns cost the shaking, measured within the run
-/// ([`StepTimes`]); `None` without steps of both kinds to compare.
-fn turn_cost_line(t: &StepTimes) -> Option<String> {
-    let (turn, parallel) = t.per_step_s()?;
+/// The summary's line on the shaking's parallel steps ([`StepTimes`]): with writer turns,
+/// what they cost, measured within the run; without them, the time per parallel step (by
+/// which runs made at different speeds of the host compare). `None` without parallel steps.
+fn step_time_line(t: &StepTimes) -> Option<String> {
+    let Some((turn, parallel)) = t.per_step_s() else {
+        return t.parallel_step_s().map(|p| {
+            format!(
+                "step time     {} steps of the shaking in parallel at {:.1} µs (no writer turns)",
+                t.parallel_steps,
+                1e6 * p
+            )
+        });
+    };
     let (cost, frac) = (t.turn_cost_s()?, t.turn_cost_fraction()?);
     Some(format!(
         "turn cost     {cost:.2} s ({:.1} % of the shaking's steps): {} steps in turns at {:.1} \
@@ -1195,7 +1204,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_turn_cost_line_gives_the_extra_time_of_the_turn_steps() {
+    fn the_step_time_line_gives_the_extra_time_of_the_turn_steps() {
         // 300 parallel steps at 100 µs, 100 in turns at 160 µs: 6 ms, 15 % of 40 ms.
         let t = StepTimes {
             parallel_steps: 300,
@@ -1204,16 +1213,27 @@ mod tests {
             turn_s: 0.016,
         };
         assert_eq!(
-            turn_cost_line(&t).unwrap(),
+            step_time_line(&t).unwrap(),
             "turn cost     0.01 s (15.0 % of the shaking's steps): 100 steps in turns at 160.0 \
              µs, 300 in parallel at 100.0 µs"
+        );
+        // Without turns (--no-log, or turns off): the time per parallel step, 30 ms / 300.
+        let no_turns = StepTimes {
+            turn_steps: 0,
+            turn_s: 0.0,
+            ..t
+        };
+        assert_eq!(
+            step_time_line(&no_turns).unwrap(),
+            "step time     300 steps of the shaking in parallel at 100.0 µs (no writer turns)"
         );
         let no_parallel = StepTimes {
             parallel_steps: 0,
             parallel_s: 0.0,
             ..t
         };
-        assert_eq!(turn_cost_line(&no_parallel), None);
+        assert_eq!(step_time_line(&no_parallel), None);
+        assert_eq!(step_time_line(&StepTimes::default()), None);
     }
 
     fn options(args: &[&str]) -> RunOptions {

@@ -186,15 +186,18 @@ pub struct StepTimes {
 }
 
 impl StepTimes {
+    /// Wall time per parallel step (s); `None` without parallel steps. Runs of the same
+    /// scenario compare by it when the host's speed drifts between them (a `--no-log` run has
+    /// no turns, so no [`StepTimes::turn_cost_s`]).
+    pub fn parallel_step_s(&self) -> Option<f64> {
+        (self.parallel_steps > 0).then(|| self.parallel_s / self.parallel_steps as f64)
+    }
+
     /// Wall time per step (s) of the steps in turns and of the parallel steps; `None`
     /// without steps of both kinds to compare.
     pub fn per_step_s(&self) -> Option<(f64, f64)> {
-        (self.turn_steps > 0 && self.parallel_steps > 0).then(|| {
-            (
-                self.turn_s / self.turn_steps as f64,
-                self.parallel_s / self.parallel_steps as f64,
-            )
-        })
+        let parallel = self.parallel_step_s()?;
+        (self.turn_steps > 0).then(|| (self.turn_s / self.turn_steps as f64, parallel))
     }
 
     /// What the turns cost (s): `turn_steps` × (time per turn step − time per parallel
@@ -717,11 +720,14 @@ mod tests {
         };
         assert_eq!(no_turns.turn_cost_s(), None);
         assert_eq!(no_turns.turn_cost_fraction(), None);
+        // ... but the parallel steps still have their time per step: 30 ms / 300.
+        assert!((no_turns.parallel_step_s().unwrap() - 100e-6).abs() < 1e-15);
         let all_turns = StepTimes {
             parallel_steps: 0,
             parallel_s: 0.0,
             ..t
         };
         assert_eq!(all_turns.turn_cost_s(), None);
+        assert_eq!(all_turns.parallel_step_s(), None);
     }
 }
