@@ -8,9 +8,12 @@
 # summary's `turn cost`: the turn steps' extra time over parallel steps of the same run, as a
 # percentage of the shaking's steps), the time per parallel step of the shaking (the
 # summary's `turn cost` or `step time` line: how fast the host ran each run, since the log
-# does not slow the parallel steps down), and the wall-time ratio to the round's --no-log run;
-# then the median ratio of each format. The turn cost is the steadier figure: the wall-time
-# ratio also carries the host's drift between the two runs (BENCHMARKS.md Session 29).
+# does not slow the parallel steps down), and the wall-time ratio to the round's --no-log run,
+# as measured and as it would be at an equal time per parallel step (each wall time over its
+# run's time per parallel step); then the median measured ratio of each format. The turn
+# cost is the steadier figure: the measured wall-time ratio also carries the host's drift
+# between the two runs (BENCHMARKS.md Sessions 29-30), and the ratio at an equal time per
+# parallel step leaves out the settling's steps, which only long runs make negligible.
 #
 #   scripts/log_cost.sh [OUT_DIR]        (default /tmp/fruitdem-log-cost)
 #
@@ -41,7 +44,7 @@ names=(no-log v1 v2-zstd1)
 flags=("--no-log" "--out $OUT/log.mcap --force" "--out $OUT/log.mcap --force --log-format v2 --zstd-level 1")
 declare -A ratios
 for r in $(seq 1 "$ROUNDS"); do
-  declare -A wall=()
+  declare -A wall=() par_us=()
   for k in 0 1 2; do
     i=$(( (k + r - 1) % 3 ))
     # shellcheck disable=SC2086 # the flags are words on purpose
@@ -54,6 +57,7 @@ for r in $(seq 1 "$ROUNDS"); do
     cost=$(sed -n 's/^turn cost *-\?[0-9.]* s (\(-\?[0-9.]*\) %.*/\1/p' "$OUT/summary.txt")
     par=$(sed -n 's/^\(turn cost\|step time\) .* in parallel at \([0-9.]*\) µs.*/\2/p' "$OUT/summary.txt")
     wall[$i]=$w
+    par_us[$i]=${par:-}
     printf 'round %s %-9s wall_s %7.2f cpu_s %7.2f writer_cpu_s %6s turn_steps %8s turn_cost_pct %5s parallel_step_us %6s peak_rss_mb %6.1f\n' \
       "$r" "${names[$i]}" "$w" "$(echo "$u + $s" | bc -l)" "${writer:--}" "${turns:-0}" \
       "${cost:--}" "${par:--}" "$(echo "$m / 1024" | bc -l)"
@@ -61,9 +65,17 @@ for r in $(seq 1 "$ROUNDS"); do
   for i in 1 2; do
     q=$(echo "${wall[$i]} / ${wall[0]}" | bc -l)
     ratios[$i]="${ratios[$i]:-} $q"
-    printf 'round %s %-9s ratio to --no-log %.3f\n' "$r" "${names[$i]}" "$q"
+    printf 'round %s %-9s ratio to --no-log %.3f' "$r" "${names[$i]}" "$q"
+    if [ -n "${par_us[$i]}" ] && [ -n "${par_us[0]}" ]; then
+      # Each wall time over its own time per parallel step: the ratio the two runs would
+      # have had at the same speed of the host (the log does not slow the parallel steps
+      # down, Session 29; it adds the turns' cost).
+      printf ', at equal time per parallel step %.3f' \
+        "$(echo "(${wall[$i]} / ${par_us[$i]}) / (${wall[0]} / ${par_us[0]})" | bc -l)"
+    fi
+    printf '\n'
   done
-  unset wall
+  unset wall par_us
 done
 rm -f "$OUT/log.mcap"
 for i in 1 2; do
