@@ -484,6 +484,11 @@ pub struct World {
     /// bulk bin ran 35 % slower whenever the allocator happened to put them so (false sharing;
     /// BENCHMARKS.md (d) Session 4).
     chunks: Vec<CachePadded<Chunk>>,
+    /// Chunks out of use since the last [`World::repartition`], emptied but with their
+    /// buffers, for the next one: the log writer's turns switch between one chunk and one per
+    /// thread thousands of times per run, and chunks made afresh grew every buffer again
+    /// (allocation and page faults) in the first steps after each switch.
+    idle_chunks: Vec<CachePadded<Chunk>>,
     /// Apple ranges of the chunks: chunk c holds apples `bounds[c]..bounds[c + 1]`.
     bounds: Vec<usize>,
     /// Per chunk, this step's contacts (in walk order) whose other apple is in a later chunk,
@@ -1189,6 +1194,7 @@ impl World {
                 skin_m: 0.3 * r_max,
             },
             chunks: vec![CachePadded::default()],
+            idle_chunks: Vec::new(),
             bounds: vec![0, n],
             crosses: Vec::new(),
             weight: Vec::new(),
@@ -2620,6 +2626,44 @@ struct Chunk {
 }
 
 impl Chunk {
+    /// Make the chunk equal to a new one (`Chunk::default()`) but keep its buffers.
+    fn empty(&mut self) {
+        // Every field by name, so that a new field cannot be left out.
+        let Chunk {
+            slab,
+            free,
+            spare,
+            active,
+            n_active,
+            changes,
+            events,
+            staged,
+            begins,
+            peaks,
+            out,
+            bad,
+            opened,
+            closed,
+            peak_msgs,
+            pos_sum,
+            ke_sum,
+        } = self;
+        slab.clear();
+        spare.clear();
+        events.clear();
+        staged.clear();
+        free.clear();
+        active.clear();
+        changes.clear();
+        begins.clear();
+        peaks.clear();
+        out.clear();
+        *n_active = 0;
+        *bad = None;
+        (*opened, *closed, *peak_msgs) = (0, 0, 0);
+        (*pos_sum, *ke_sum) = (0.0, 0.0);
+    }
+
     fn alloc(&mut self, c: Contact) -> u32 {
         self.opened += 1;
         self.store(c)
@@ -2890,9 +2934,11 @@ impl World {
             return;
         }
         let bounds: Vec<usize> = (0..=t).map(|c| n * c / t).collect();
-        let old = std::mem::take(&mut self.chunks);
+        let mut old = std::mem::take(&mut self.chunks);
         let old_bounds = std::mem::replace(&mut self.bounds, bounds);
-        let mut new: Vec<CachePadded<Chunk>> = (0..t).map(|_| CachePadded::default()).collect();
+        let mut new: Vec<CachePadded<Chunk>> = (0..t)
+            .map(|_| self.idle_chunks.pop().unwrap_or_default())
+            .collect();
         let built = self.nlist.start.len() == n + 1;
         let (mut oc, mut nc) = (0, 0);
         for i in 0..n {
@@ -2921,6 +2967,10 @@ impl World {
             }
         }
         self.chunks = new;
+        for c in &mut old {
+            c.empty();
+        }
+        self.idle_chunks.append(&mut old);
         self.mark_inbound();
     }
 
@@ -3902,5 +3952,40 @@ mod tests {
             assert_eq!(total, before.len());
             assert_eq!(w.contacts(), before);
         }
+    }
+
+    /// A repartition keeps the chunks it takes out of use, emptied to what a new chunk is
+    /// (`Chunk::default()`: Debug prints every field's contents, not the buffers' capacity),
+    /// and the next one takes them up again; the open contacts survive both switches.
+    #[test]
+    fn chunks_out_of_use_are_emptied_kept_and_taken_up_again() {
+        let s = crate::scenario::preset("signal3").unwrap();
+        let apples = crate::run::initial_apples(&s).unwrap();
+        let mut w = World::new(&s, &apples);
+        w.parallel_min_apples = 0;
+        w.set_threads(Some(2)).unwrap();
+        for _ in 0..3000 {
+            w.step().unwrap();
+        }
+        assert_eq!(w.chunks.len(), 2);
+        assert!(w
+            .chunks
+            .iter()
+            .all(|c| !c.slab.is_empty() && !c.active.is_empty()));
+        let before = w.contacts();
+        let fresh = format!("{:?}", Chunk::default());
+        w.repartition(1);
+        assert_eq!(w.contacts(), before);
+        assert_eq!(w.idle_chunks.len(), 2);
+        for c in &w.idle_chunks {
+            assert_eq!(format!("{:?}", **c), fresh);
+            assert!(c.slab.capacity() > 0 && c.active.capacity() > 0);
+        }
+        w.repartition(2);
+        assert_eq!(w.contacts(), before);
+        // Two taken up again, the serial step's one kept.
+        assert_eq!(w.idle_chunks.len(), 1);
+        assert!(w.chunks.iter().all(|c| c.slab.capacity() > 0));
+        assert_eq!(format!("{:?}", *w.idle_chunks[0]), fresh);
     }
 }
