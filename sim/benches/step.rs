@@ -16,7 +16,8 @@
 //! 83-apple box, interleaved (see [`avx2_ab`]). `--batch` times the parallel step on the bulk
 //! bin one step per call against many steps per call, interleaved (see [`batch_ab`]).
 //! `--speedup` times one thread against two on the bulk bin at several times of its shaking,
-//! interleaved (see [`speedup_ab`]).
+//! interleaved (see [`speedup_ab`]). `--switch` times the switches between two threads and one
+//! that the log writer's turns make (see [`switch_cost`]).
 use fruitdem_sim::physics::World;
 use fruitdem_sim::run::{initial_apples, run, RunControl, SettleCriterion};
 use fruitdem_sim::scenario::preset;
@@ -249,6 +250,9 @@ fn main() {
     }
     if args.iter().any(|a| a == "--speedup") {
         speedup_ab(&args);
+    }
+    if args.iter().any(|a| a == "--switch") {
+        switch_cost(&args);
     }
     // Where the time goes: the same 83-apple settled state stepped with contacts (as above)
     // against a contact-free copy (walls removed, apples spread apart, no gravity): the
@@ -507,6 +511,61 @@ fn batch_ab(args: &[String]) {
          bit-identical; {} rebuilds in each)",
         walls[1] / walls[0],
         a.rebuilds
+    );
+}
+
+/// What a switch between the parallel step and the serial one costs, as the log writer's turns
+/// switch (`fruitdem_sim::run::WriterTurns`): on the bulk bin on two threads, settled as
+/// `run::run` settles and shaken for 3 s, `--switch-cycles C` cycles (default 200) of 350
+/// parallel steps ([`World::step_many`]) and two slices of 50 serial steps
+/// ([`World::step_many_serial`], a turn's slice). Each cycle times the first 50 parallel steps
+/// after the serial slices against the other 300, and the first serial slice against the
+/// second: the first of each kind pays the switch (the contacts moved between one chunk and
+/// two, buffers and caches). Prints µs per step of the four and the switch's extra time per
+/// cycle, i.e. per turn of the writer.
+fn switch_cost(args: &[String]) {
+    let cycles: u64 = arg_value(args, "--switch-cycles").unwrap_or(200);
+    let (_, _, mut w) = settled_bulk_bin();
+    advance(&mut w, 30_000);
+    let clock = wall_clock();
+    // Seconds in: the first 50 parallel steps, the other 300, the first serial slice, the second.
+    let mut t = [0.0f64; 4];
+    let mut timed = |w: &mut World, i: usize, serial: bool, k: u64| {
+        let t0 = clock();
+        if serial {
+            w.step_many_serial(k).expect("stable");
+        } else {
+            w.step_many(k).expect("stable");
+        }
+        t[i] += clock() - t0;
+        w.events.clear();
+    };
+    for _ in 0..cycles {
+        timed(&mut w, 0, false, 50);
+        for _ in 0..6 {
+            timed(&mut w, 1, false, 50);
+        }
+        timed(&mut w, 2, true, 50);
+        timed(&mut w, 3, true, 50);
+    }
+    let per_step = |i: usize, steps: u64| 1e6 * t[i] / (cycles * steps) as f64;
+    let (p1, p2, s1, s2) = (
+        per_step(0, 50),
+        per_step(1, 300),
+        per_step(2, 50),
+        per_step(3, 50),
+    );
+    println!(
+        "bulk bin, switches between two threads and one ({cycles} cycles of 350 parallel and \
+         100 serial steps): parallel {p1:.1} us per step in the 50 after a switch, {p2:.1} in \
+         the other 300; serial {s1:.1} us per step in the 50 after a switch, {s2:.1} in the next 50"
+    );
+    println!(
+        "bulk bin: a turn's two switches cost {:.3} ms ({:.3} ms back to two threads, {:.3} ms \
+         to one)",
+        50e-3 * ((p1 - p2) + (s1 - s2)),
+        50e-3 * (p1 - p2),
+        50e-3 * (s1 - s2)
     );
 }
 
