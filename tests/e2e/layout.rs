@@ -23,7 +23,6 @@ use prost_types::{DescriptorProto, FileDescriptorSet};
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 /// Schemas the Foxglove 3D panel draws (of those our logs write).
 const DRAWN_BY_3D: [&str; 3] = [
@@ -47,27 +46,15 @@ fn repo_file(rel: &str) -> PathBuf {
 }
 
 fn make_log(dir: &Path, name: &str, format: &str) -> Vec<u8> {
-    let o = Command::new(crate::workspace_bin("fruitdem-sim"))
-        .current_dir(dir)
-        .args([
-            "--preset",
-            "signal1",
-            "--duration-s",
-            "0.4",
-            "--log-format",
-            format,
-            "--out",
-            name,
-            "--quiet",
-        ])
-        .output()
-        .expect("fruitdem-sim starts");
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let args = [
+        "--preset",
+        "signal1",
+        "--duration-s",
+        "0.4",
+        "--log-format",
+        format,
+    ];
+    crate::run_sim(dir, &[&args[..], &["--out", name, "--quiet"]].concat());
     std::fs::read(dir.join(name)).unwrap()
 }
 

@@ -13,7 +13,8 @@ mod interrupt;
 mod layout;
 mod rerun;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
 /// Path of a workspace binary next to this test executable.
 pub fn workspace_bin(name: &str) -> PathBuf {
@@ -31,4 +32,19 @@ pub fn workspace_bin(name: &str) -> PathBuf {
         path.display()
     );
     path
+}
+
+/// Run `fruitdem-sim` with `args` in `dir` and require exit code 0 (its stderr in the message).
+pub fn run_sim(dir: &Path, args: &[&str]) {
+    let o = Command::new(workspace_bin("fruitdem-sim"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("fruitdem-sim starts");
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }

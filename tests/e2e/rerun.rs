@@ -1,24 +1,10 @@
 //! A log can be re-run: the scenario text recorded in RunInfo (and in the `scenario.toml`
 //! attachment) is the resolved scenario with the command-line overrides, it loads back to the
 //! same scenario, and running that file again gives a byte-identical log.
+use crate::run_sim;
 use fruitdem_schemas::{topics, v1};
 use fruitdem_sim::scenario::{parse_str, preset};
 use prost::Message as _;
-use std::process::Command;
-
-fn run_sim(dir: &std::path::Path, args: &[&str]) {
-    let o = Command::new(crate::workspace_bin("fruitdem-sim"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("fruitdem-sim starts");
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
 
 fn run_info(buf: &[u8]) -> v1::RunInfo {
     for m in mcap::MessageStream::new(buf).expect("valid MCAP") {
