@@ -17,7 +17,8 @@
 //! bin one step per call against many steps per call, interleaved (see [`batch_ab`]).
 //! `--speedup` times one thread against two on the bulk bin at several times of its shaking,
 //! interleaved (see [`speedup_ab`]). `--switch` times the switches between two threads and one
-//! that the log writer's turns make (see [`switch_cost`]).
+//! that the log writer's turns make (see [`switch_cost`]). `--nlist` times the neighbour-list
+//! build on the bulk bin's positions, on one thread and on two (see [`nlist_cost`]).
 use fruitdem_sim::physics::World;
 use fruitdem_sim::run::{initial_apples, run, RunControl, SettleCriterion};
 use fruitdem_sim::scenario::preset;
@@ -253,6 +254,9 @@ fn main() {
     }
     if args.iter().any(|a| a == "--switch") {
         switch_cost(&args);
+    }
+    if args.iter().any(|a| a == "--nlist") {
+        nlist_cost(&args);
     }
     // Where the time goes: the same 83-apple settled state stepped with contacts (as above)
     // against a contact-free copy (walls removed, apples spread apart, no gravity): the
@@ -566,6 +570,63 @@ fn switch_cost(args: &[String]) {
         50e-3 * ((p1 - p2) + (s1 - s2)),
         50e-3 * (p1 - p2),
         50e-3 * (s1 - s2)
+    );
+}
+
+/// The neighbour-list build ([`NeighbourList::build_on`], what a rebuild of the step spends
+/// most of its time in) on the bulk bin's positions, settled as `run::run` settles and shaken
+/// for 3 s, then at `--nlist-states K` states (default 8) a quarter drive period apart: at each
+/// state `--nlist-builds B` builds (default 200) on one thread and as many on two, alternated
+/// in blocks of 10. Prints µs per build of each and the list's length. Every list is checked
+/// against the first one built at its state.
+///
+/// [`NeighbourList::build_on`]: fruitdem_sim::physics::grid::NeighbourList::build_on
+fn nlist_cost(args: &[String]) {
+    use fruitdem_sim::physics::grid::NeighbourList;
+    let states: u64 = arg_value(args, "--nlist-states").unwrap_or(8);
+    let builds: u64 = arg_value(args, "--nlist-builds").unwrap_or(200);
+    let (_, period, mut w) = settled_bulk_bin();
+    advance(&mut w, 30_000);
+    let pool = w.thread_pool().expect("a pool of two threads");
+    let skin = w.settings().skin_m;
+    let clock = wall_clock();
+    // Each build's wall time, of one thread and of two.
+    let (mut t1, mut t2, mut pairs) = (Vec::new(), Vec::new(), 0usize);
+    for _ in 0..states {
+        advance(&mut w, period / 4);
+        let mut reference = NeighbourList::default();
+        reference.build(&w.pos, &w.radius, skin);
+        pairs += reference.list.len();
+        let mut nl = NeighbourList::default();
+        for _ in 0..builds / 10 {
+            for two in [false, true] {
+                let p = two.then_some((&*pool, 2));
+                for _ in 0..10 {
+                    let t0 = clock();
+                    nl.build_on(&w.pos, &w.radius, skin, p);
+                    let dt = clock() - t0;
+                    if two { &mut t2 } else { &mut t1 }.push(1e6 * dt);
+                }
+                assert!(
+                    nl.start == reference.start && nl.list == reference.list,
+                    "a build differs from the first at this state"
+                );
+            }
+        }
+    }
+    let stats = |t: &mut Vec<f64>| {
+        let mean = t.iter().sum::<f64>() / t.len() as f64;
+        t.sort_by(f64::total_cmp);
+        (mean, t[t.len() / 2])
+    };
+    let ((m1, q1), (m2, q2)) = (stats(&mut t1), stats(&mut t2));
+    println!(
+        "bulk bin ({} apples), neighbour-list build over {states} states ({:.0} pairs on \
+         average, skin {:.2} mm): one thread {m1:.1} us per build (median {q1:.1}), two \
+         threads {m2:.1} us (median {q2:.1})",
+        w.len(),
+        pairs as f64 / states as f64,
+        skin * 1e3,
     );
 }
 
