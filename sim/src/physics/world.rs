@@ -1599,36 +1599,20 @@ impl World {
         self.pair_slot.resize(self.nlist.list.len(), NONE);
         let n = self.len();
         if self.prev_start.len() == n + 1 {
-            let prev_slot = std::mem::take(&mut self.prev_slot);
-            for i in 0..n {
-                let (a, b) = (self.prev_start[i] as usize, self.prev_start[i + 1] as usize);
-                let (mut q, qe) = (
-                    self.nlist.start[i] as usize,
-                    self.nlist.start[i + 1] as usize,
-                );
-                for k in a..b {
-                    let sl = prev_slot[k];
-                    if sl == NONE {
-                        continue;
-                    }
-                    let j = self.prev_list[k];
-                    while q < qe && self.nlist.list[q] < j {
-                        q += 1;
-                    }
-                    if q < qe && self.nlist.list[q] == j {
-                        self.pair_slot[q] = sl;
-                    } else {
-                        // Cannot happen for sane steps (an open contact is within the cutoff);
-                        // close it rather than lose it.
-                        let ch = self.chunk_of(i);
-                        let c = self.chunks[ch].slab[sl as usize];
-                        self.end_contact(&c, false);
-                        self.chunks[ch].free.push(sl);
-                        self.open -= 1;
-                    }
-                }
+            let lost = carry_slots(
+                (&self.prev_start, &self.prev_list, &self.prev_slot),
+                (&self.nlist.start, &self.nlist.list),
+                &mut self.pair_slot,
+            );
+            for (i, sl) in lost {
+                // Cannot happen for sane steps (an open contact is within the cutoff); close
+                // it rather than lose it.
+                let ch = self.chunk_of(i as usize);
+                let c = self.chunks[ch].slab[sl as usize];
+                self.end_contact(&c, false);
+                self.chunks[ch].free.push(sl);
+                self.open -= 1;
             }
-            self.prev_slot = prev_slot;
         }
         self.rebuild_wall_mask();
         // The parallel step compacts each chunk on its own thread instead, after the chunk
@@ -3477,6 +3461,36 @@ impl World {
         }
         stop
     }
+}
+
+/// Carries the open pairs' slots of the previous neighbour list `(start, list, slot)` over to
+/// the new one `(start, list)`, into `slot` (as long as the new list, all [`NONE`]): row by row,
+/// both rows sorted, a merge. Returns the `(apple, slot)` of the open pairs the new list lacks,
+/// in row order.
+fn carry_slots(
+    (prev_start, prev_list, prev_slot): (&[u32], &[u32], &[u32]),
+    (start, list): (&[u32], &[u32]),
+    slot: &mut [u32],
+) -> Vec<(u32, u32)> {
+    let mut lost = Vec::new();
+    for i in 0..prev_start.len() - 1 {
+        let (a, b) = (prev_start[i] as usize, prev_start[i + 1] as usize);
+        let (mut q, qe) = (start[i] as usize, start[i + 1] as usize);
+        for (&sl, &j) in prev_slot[a..b].iter().zip(&prev_list[a..b]) {
+            if sl == NONE {
+                continue;
+            }
+            while q < qe && list[q] < j {
+                q += 1;
+            }
+            if q < qe && list[q] == j {
+                slot[q] = sl;
+            } else {
+                lost.push((i as u32, sl));
+            }
+        }
+    }
+    lost
 }
 
 /// [`World::compact_slabs`] of one chunk, whose apples' wall slots are `wall_slot` and whose
