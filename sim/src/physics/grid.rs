@@ -193,7 +193,7 @@ impl Drop for Done<'_> {
 
 /// `part(c)` for c in 0..t: part 0 on the calling thread, the others on `pool`; their results
 /// in part order.
-fn on_parts<T: Send + Default + Clone>(
+pub(crate) fn on_parts<T: Send + Default + Clone>(
     pool: &rayon::ThreadPool,
     t: usize,
     part: impl Fn(usize) -> T + Sync,

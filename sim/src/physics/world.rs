@@ -1598,23 +1598,65 @@ impl World {
         self.pair_slot.clear();
         self.pair_slot.resize(self.nlist.list.len(), NONE);
         let n = self.len();
-        if self.prev_start.len() == n + 1 {
-            let lost = carry_slots(
-                (&self.prev_start, &self.prev_list, &self.prev_slot),
-                (&self.nlist.start, &self.nlist.list),
-                &mut self.pair_slot,
-            );
-            for (i, sl) in lost {
-                // Cannot happen for sane steps (an open contact is within the cutoff); close
-                // it rather than lose it.
-                let ch = self.chunk_of(i as usize);
-                let c = self.chunks[ch].slab[sl as usize];
-                self.end_contact(&c, false);
-                self.chunks[ch].free.push(sl);
-                self.open -= 1;
+        // The wall masks and the carry-over of the open pairs, by ranges of apples, on the
+        // pool's threads too; then any pair the new list lacks is closed, in apple order.
+        let t = match pool {
+            Some((_, t)) if t > 1 && n >= 2 * t => t,
+            _ => 1,
+        };
+        let rows: Vec<usize> = (0..=t).map(|c| n * c / t).collect();
+        let slot_cuts: Vec<usize> = rows.iter().map(|&r| self.nlist.start[r] as usize).collect();
+        let carry = self.prev_start.len() == n + 1;
+        let planes = self.wall_planes();
+        self.wall_mask.clear();
+        self.wall_mask.resize(n, 0);
+        let World {
+            pos,
+            radius,
+            walls,
+            wall_slot,
+            wall_mask,
+            pair_slot,
+            prev_start,
+            prev_list,
+            prev_slot,
+            nlist,
+            settings,
+            ..
+        } = &mut *self;
+        let parts: Vec<std::sync::Mutex<(&mut [u32], &mut [u8])>> =
+            split_parts(pair_slot, &slot_cuts)
+                .into_iter()
+                .zip(split_parts(wall_mask, &rows))
+                .map(std::sync::Mutex::new)
+                .collect();
+        let part = |c: usize| {
+            let mut g = parts[c].lock().unwrap_or_else(|e| e.into_inner());
+            let (slot, mask) = &mut *g;
+            let apples = rows[c]..rows[c + 1];
+            let w = (&pos[..], &radius[..], &walls[..], &wall_slot[..]);
+            wall_masks(apples.clone(), w, &planes, settings.skin_m, mask);
+            if carry {
+                let prev = (&prev_start[..], &prev_list[..], &prev_slot[..]);
+                carry_slots(prev, (&nlist.start, &nlist.list), apples, slot)
+            } else {
+                Vec::new()
             }
+        };
+        let lost = match pool {
+            Some((p, _)) if t > 1 => super::grid::on_parts(p, t, part),
+            _ => vec![part(0)],
+        };
+        drop(parts);
+        for (i, sl) in lost.into_iter().flatten() {
+            // Cannot happen for sane steps (an open contact is within the cutoff); close it
+            // rather than lose it.
+            let ch = self.chunk_of(i as usize);
+            let c = self.chunks[ch].slab[sl as usize];
+            self.end_contact(&c, false);
+            self.chunks[ch].free.push(sl);
+            self.open -= 1;
         }
-        self.rebuild_wall_mask();
         // The parallel step compacts each chunk on its own thread instead, after the chunk
         // bounds have followed the work (at the start of [`World::region`]).
         if pool.is_none() {
@@ -1789,31 +1831,6 @@ impl World {
             };
         }
         planes
-    }
-
-    /// Per apple, the walls within one skin of it (or in contact) at this rebuild. The walls
-    /// move with the box and the rebuild criterion bounds every apple's displacement relative
-    /// to the box by half the skin, so a wall farther than one skin now stays at least half a
-    /// skin away until the next rebuild: its overlap would be negative, and skipping it
-    /// changes nothing (ours).
-    fn rebuild_wall_mask(&mut self) {
-        let planes = self.wall_planes();
-        let skin = self.settings.skin_m;
-        self.wall_mask.clear();
-        for i in 0..self.pos.len() {
-            let (x, r) = (self.pos[i], self.radius[i]);
-            let mut m = 0u8;
-            for (wi, w) in self.walls.iter().enumerate() {
-                let (n, offset) = planes[wi];
-                let gap = (n.dot(&x) - offset) - r;
-                let open = self.wall_slot[6 * i + wall_index(*w) as usize] != NONE;
-                // A non-finite gap keeps the wall (the step reports the position).
-                if gap < skin || gap.is_nan() || open {
-                    m |= 1 << wi;
-                }
-            }
-            self.wall_mask.push(m);
-        }
     }
 
     fn alloc(&mut self, slab: &mut Vec<Contact>, c: Contact) -> u32 {
@@ -3464,16 +3481,18 @@ impl World {
 }
 
 /// Carries the open pairs' slots of the previous neighbour list `(start, list, slot)` over to
-/// the new one `(start, list)`, into `slot` (as long as the new list, all [`NONE`]): row by row,
-/// both rows sorted, a merge. Returns the `(apple, slot)` of the open pairs the new list lacks,
-/// in row order.
+/// the new one `(start, list)` for the apples `rows`, into `slot` (the new list's entries of
+/// those rows, all [`NONE`]): row by row, both rows sorted, a merge. Returns the `(apple, slot)`
+/// of the open pairs the new list lacks, in row order.
 fn carry_slots(
     (prev_start, prev_list, prev_slot): (&[u32], &[u32], &[u32]),
     (start, list): (&[u32], &[u32]),
+    rows: std::ops::Range<usize>,
     slot: &mut [u32],
 ) -> Vec<(u32, u32)> {
     let mut lost = Vec::new();
-    for i in 0..prev_start.len() - 1 {
+    let base = start[rows.start] as usize;
+    for i in rows {
         let (a, b) = (prev_start[i] as usize, prev_start[i + 1] as usize);
         let (mut q, qe) = (start[i] as usize, start[i + 1] as usize);
         for (&sl, &j) in prev_slot[a..b].iter().zip(&prev_list[a..b]) {
@@ -3484,13 +3503,43 @@ fn carry_slots(
                 q += 1;
             }
             if q < qe && list[q] == j {
-                slot[q] = sl;
+                slot[q - base] = sl;
             } else {
                 lost.push((i as u32, sl));
             }
         }
     }
     lost
+}
+
+/// Per apple of `apples`, the walls within one skin of it (or in contact) at this rebuild, into
+/// `mask` (one entry per apple of `apples`), from `(pos, radius, walls, wall_slot)` and the
+/// walls' `planes`. The walls move with the box and the rebuild criterion bounds every apple's
+/// displacement relative to the box by half the skin, so a wall farther than one skin now
+/// stays at least half a skin away until the next rebuild: its overlap would be negative, and
+/// skipping it changes nothing (ours).
+fn wall_masks(
+    apples: std::ops::Range<usize>,
+    (pos, radius, walls, wall_slot): (&[V3], &[f64], &[WallName], &[u32]),
+    planes: &[(V3, f64); 6],
+    skin: f64,
+    mask: &mut [u8],
+) {
+    let lo = apples.start;
+    for i in apples {
+        let (x, r) = (pos[i], radius[i]);
+        let mut m = 0u8;
+        for (wi, w) in walls.iter().enumerate() {
+            let (n, offset) = planes[wi];
+            let gap = (n.dot(&x) - offset) - r;
+            let open = wall_slot[6 * i + wall_index(*w) as usize] != NONE;
+            // A non-finite gap keeps the wall (the step reports the position).
+            if gap < skin || gap.is_nan() || open {
+                m |= 1 << wi;
+            }
+        }
+        mask[i - lo] = m;
+    }
 }
 
 /// [`World::compact_slabs`] of one chunk, whose apples' wall slots are `wall_slot` and whose
@@ -3912,6 +3961,36 @@ fn accumulate_chunk_body(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The open pairs' slots move to the same pairs of the new list, a pair the new list lacks
+    /// is returned (with its apple), and splitting the rows into ranges, as the parallel
+    /// rebuild does, gives the same slots and the same lost pairs in the same order.
+    #[test]
+    fn carried_slots_follow_their_pairs_in_any_split() {
+        const N: u32 = NONE;
+        // Previous rows (5 apples): 0: 1 3 | 1: 2 4 | 2: - | 3: 4 | 4: -, open: (0,1) in slot 10,
+        // (1,2) in 11, (1,4) in 12, (3,4) in 13; (0,3) closed.
+        let prev_start = [0u32, 2, 4, 4, 5, 5];
+        let prev_list = [1u32, 3, 2, 4, 4];
+        let prev_slot = [10u32, N, 11, 12, 13];
+        // New rows: 0: 1 2 3 | 1: 4 | 2: 3 | 3: 4 | 4: - (the pair (1,2) has gone).
+        let start = [0u32, 3, 4, 5, 6, 6];
+        let list = [1u32, 2, 3, 4, 3, 4];
+        let prev = (&prev_start[..], &prev_list[..], &prev_slot[..]);
+        let new = (&start[..], &list[..]);
+        let mut whole = vec![N; list.len()];
+        let lost = carry_slots(prev, new, 0..5, &mut whole);
+        assert_eq!(whole, [10, N, N, 12, N, 13]);
+        assert_eq!(lost, [(1, 11)]);
+        for cut in 0..=5usize {
+            let mut slots = vec![N; list.len()];
+            let (a, b) = slots.split_at_mut(start[cut] as usize);
+            let mut lost_split = carry_slots(prev, new, 0..cut, a);
+            lost_split.extend(carry_slots(prev, new, cut..5, b));
+            assert_eq!(slots, whole, "rows split at {cut}");
+            assert_eq!(lost_split, lost, "rows split at {cut}");
+        }
+    }
 
     /// The slots of the open contacts of chunk `c`: its wall contacts apple by apple, then
     /// its pair contacts in list order (the order [`World::compact_slabs`] gives them).
