@@ -3982,9 +3982,9 @@ mod tests {
         let lost = carry_slots(prev, new, 0..5, &mut whole);
         assert_eq!(whole, [10, N, N, 12, N, 13]);
         assert_eq!(lost, [(1, 11)]);
-        for cut in 0..=5usize {
+        for (cut, &at) in start.iter().enumerate() {
             let mut slots = vec![N; list.len()];
-            let (a, b) = slots.split_at_mut(start[cut] as usize);
+            let (a, b) = slots.split_at_mut(at as usize);
             let mut lost_split = carry_slots(prev, new, 0..cut, a);
             lost_split.extend(carry_slots(prev, new, cut..5, b));
             assert_eq!(slots, whole, "rows split at {cut}");
