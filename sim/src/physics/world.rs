@@ -1582,9 +1582,8 @@ impl World {
         Ok(())
     }
 
-    /// Rebuild the neighbour list (its rows on `pool` if given) and carry the open pair
-    /// contacts over to the new list.
-    #[allow(clippy::needless_range_loop)] // indices address parallel arrays while self mutates
+    /// Rebuild the neighbour list and the wall masks and carry the open pair contacts over to
+    /// the new list (all of it but the binning on `pool` too, if given).
     fn rebuild_neighbours(&mut self, pool: Option<(&rayon::ThreadPool, usize)>) {
         if self.time_s >= self.next_reorder_s {
             self.next_reorder_s = self.time_s + self.reorder_every_s.unwrap_or(f64::INFINITY);
