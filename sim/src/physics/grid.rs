@@ -118,8 +118,9 @@ impl NeighbourList {
             packed: &self.packed,
             skin_m,
         };
+        let t = parts(pool, n);
         match pool {
-            Some((p, t)) if t > 1 && n >= 2 * t => {
+            Some((p, _)) if t > 1 => {
                 // The pairs of contiguous ranges of cells with about equal numbers of apples,
                 // then the rows of contiguous ranges of apples from all of them, concatenated
                 // in apple order: the same list as the serial build.
@@ -191,6 +192,15 @@ impl Drop for Done<'_> {
     }
 }
 
+/// Into how many parts work over `n` apples splits on `pool` (its thread count, given with
+/// it): 1 without a pool, with one thread or with fewer than two apples per part.
+pub(crate) fn parts(pool: Option<(&rayon::ThreadPool, usize)>, n: usize) -> usize {
+    match pool {
+        Some((_, t)) if t > 1 && n >= 2 * t => t,
+        _ => 1,
+    }
+}
+
 /// `part(c)` for c in 0..t: part 0 on the calling thread, the others on `pool`; their results
 /// in part order.
 pub(crate) fn on_parts<T: Send + Default + Clone>(
@@ -237,13 +247,17 @@ fn rows_of(
     fill: &mut Vec<u32>,
 ) {
     let (lo, m) = (rows.start as u64, rows.len());
+    // Each key of these rows with its row's index among them.
+    let in_rows = || {
+        keys.iter().flat_map(|k| k.iter()).filter_map(move |&k| {
+            let r = (k >> 32).wrapping_sub(lo);
+            (r < m as u64).then_some((r as usize, k as u32))
+        })
+    };
     start.clear();
     start.resize(m + 1, 0);
-    for &k in keys.iter().flat_map(|k| k.iter()) {
-        let r = (k >> 32).wrapping_sub(lo);
-        if r < m as u64 {
-            start[r as usize + 1] += 1;
-        }
+    for (r, _) in in_rows() {
+        start[r + 1] += 1;
     }
     for r in 0..m {
         start[r + 1] += start[r];
@@ -252,13 +266,10 @@ fn rows_of(
     list.resize(start[m] as usize, 0);
     fill.clear();
     fill.extend_from_slice(&start[..m]);
-    for &k in keys.iter().flat_map(|k| k.iter()) {
-        let r = (k >> 32).wrapping_sub(lo);
-        if r < m as u64 {
-            let slot = &mut fill[r as usize];
-            list[*slot as usize] = k as u32;
-            *slot += 1;
-        }
+    for (r, j) in in_rows() {
+        let slot = &mut fill[r];
+        list[*slot as usize] = j;
+        *slot += 1;
     }
     for r in 0..m {
         list[start[r] as usize..start[r + 1] as usize].sort_unstable();

@@ -1599,10 +1599,7 @@ impl World {
         let n = self.len();
         // The wall masks and the carry-over of the open pairs, by ranges of apples, on the
         // pool's threads too; then any pair the new list lacks is closed, in apple order.
-        let t = match pool {
-            Some((_, t)) if t > 1 && n >= 2 * t => t,
-            _ => 1,
-        };
+        let t = super::grid::parts(pool, n);
         let rows: Vec<usize> = (0..=t).map(|c| n * c / t).collect();
         let slot_cuts: Vec<usize> = rows.iter().map(|&r| self.nlist.start[r] as usize).collect();
         let carry = self.prev_start.len() == n + 1;
