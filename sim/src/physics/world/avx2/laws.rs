@@ -64,7 +64,7 @@ pub(in crate::physics::world) fn plain_laws(
 
 /// A chunk's plain laws of `active` (springs not yet rotated) with their sums in walk order
 /// ([`add_chunk_law`]); see [`each_plain`]. The same bits as the scalar loop of
-/// [`laws_chunk`](super::super::laws_chunk).
+/// `laws_chunk` (in `world::parallel`).
 #[target_feature(enable = "avx2")]
 #[inline]
 #[allow(clippy::too_many_arguments)]
