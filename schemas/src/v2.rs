@@ -9,7 +9,7 @@
 //!   `c_kg_per_m0_5_s` and `impact_speed_clamped_m_per_s` of a begin are not carried by v2 and
 //!   come back as 0.
 use crate::v1;
-use std::collections::BTreeMap;
+use rustc_hash::FxHashMap;
 
 mod generated {
     #![allow(missing_docs)]
@@ -542,8 +542,12 @@ struct Open {
 pub struct Expander {
     dt_s: f64,
     /// id → (radius, mass).
-    apples: BTreeMap<u32, (f64, f64)>,
-    open: BTreeMap<u64, Open>,
+    apples: FxHashMap<u32, (f64, f64)>,
+    /// The open contacts by id. Both maps are only looked up, never iterated, so their hash
+    /// order cannot reach the events; Fx hashing because on the bulk bin's v2 log the B-trees'
+    /// own functions took a sixth of the decoding thread's samples, besides their searches
+    /// inlined into [`Expander::peaks`] and [`Expander::begins`] (Session 32, BENCHMARKS.md (d)).
+    open: FxHashMap<u64, Open>,
 }
 
 fn check_len(
@@ -643,7 +647,7 @@ impl Expander {
         Ok(Self {
             dt_s: info.dt_s,
             apples,
-            open: BTreeMap::new(),
+            open: FxHashMap::default(),
         })
     }
 
