@@ -25,6 +25,7 @@ use rustc_hash::FxHashMap;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::Read;
+use std::sync::Arc;
 
 /// What to compute.
 #[derive(Debug, Clone)]
@@ -41,8 +42,36 @@ pub struct Options {
     pub site_radius_m: Option<f64>,
     /// How repeated impacts at one site combine.
     pub site_rule: SiteRule,
+    /// Threads that apply the models (1 to [`MAX_MODEL_THREADS`]); `None`: chosen by
+    /// [`auto_model_threads`] once the log's apples are known. Each thread keeps the
+    /// accumulators of every n-th apple and sees that apple's impacts in log order, so the
+    /// results are the same for any number.
+    pub model_threads: Option<usize>,
     /// Reader settings.
     pub read: ReadOptions,
+}
+
+/// Most model threads accepted (ours: far beyond any gain, and a bound on memory).
+pub const MAX_MODEL_THREADS: usize = 64;
+
+/// Apples × models from which [`auto_model_threads`] takes two threads (ours; a speed choice
+/// only, between the measured cases on the 2-core development machine: signal3's 83 apples
+/// with three models, 249, were 8 % slower with two threads, the decoding being the slower
+/// side; the bulk bin's 2,000 apples with three models, 6,000, a quarter faster, and with one
+/// model, 2,000, the same; BENCHMARKS.md Session 33).
+pub const TWO_MODEL_THREADS_FROM: usize = 1000;
+
+/// The number of model threads for a log of `apples` apples and `models` models when none is
+/// given: 2 on a machine with two cores or more when apples × models is at least
+/// [`TWO_MODEL_THREADS_FROM`], else 1. The models share the cores with the reading and the
+/// decoding threads; a second model thread pays only where the models outweigh the decoding.
+pub fn auto_model_threads(apples: usize, models: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if cores >= 2 && apples.saturating_mul(models) >= TWO_MODEL_THREADS_FROM {
+        2
+    } else {
+        1
+    }
 }
 
 impl Default for Options {
@@ -54,6 +83,7 @@ impl Default for Options {
             include_settling: false,
             site_radius_m: None,
             site_rule: SiteRule::Max,
+            model_threads: None,
             read: ReadOptions::default(),
         }
     }
@@ -66,6 +96,17 @@ impl Options {
             return Err(AnalyseError::Options {
                 option: "--model",
                 problem: "no model given; use --model paper".into(),
+            });
+        }
+        if let Some(n) = self
+            .model_threads
+            .filter(|n| !(1..=MAX_MODEL_THREADS).contains(n))
+        {
+            return Err(AnalyseError::Options {
+                option: "--model-threads",
+                problem: format!(
+                    "{n} threads; give 1 to {MAX_MODEL_THREADS} (the results are the same for any)"
+                ),
             });
         }
         for (opt, v) in [("--from-s", self.from_s), ("--to-s", self.to_s)] {
@@ -290,52 +331,88 @@ struct OpenContact {
     sides: [Option<PeakSide>; 2],
 }
 
-/// Impacts handed to the models at a time (ours; a speed choice only). The models run on a
-/// thread of their own, one batch behind the decoding (a pipeline: reading and decompressing,
-/// decoding, the models); each model sees every impact in the log's order, so the results are
-/// those of a single pass.
+/// Impacts handed to the models at a time (ours; a speed choice only). The models run on
+/// threads of their own ([`Options::model_threads`], each keeping every n-th apple), one batch
+/// behind the decoding (a pipeline: reading and decompressing, decoding, the models); each
+/// model sees every impact of an apple in the log's order, so the results are those of a
+/// single pass.
 pub const MODEL_BATCH_IMPACTS: usize = 4096;
 
-/// Batches in flight between the decoding and the model thread (ours; a speed choice only:
+/// Batches in flight between the decoding and each model thread (ours; a speed choice only:
 /// eight instead of two, together with [`crate::reader::CHUNKS_IN_FLIGHT`], made a pass 18–20 %
 /// faster in alternated runs on the 2-core development machine while its host was contended,
 /// and three models about 5 % faster on the idle host; Session 17, BENCHMARKS.md (d)).
 const MODEL_BATCHES_IN_FLIGHT: usize = 8;
 
-/// What the decoding sends to the model thread.
+/// What the decoding sends to each model thread.
 enum Job {
-    /// The apple radii from RunInfo, in RunInfo order: (re)start the accumulators.
-    Start(Vec<f64>),
-    /// Impacts in log order.
-    Batch(Vec<Work>),
+    /// The apple radii from RunInfo, in RunInfo order, and the number of model threads at
+    /// work: (re)start the accumulators.
+    Start(Arc<Vec<f64>>, usize),
+    /// Impacts in log order, shared by all model threads.
+    Batch(Arc<Vec<Work>>),
 }
 
-/// The model thread: applies every batch to every model, returns the accumulators per model
-/// and apple; emptied batch buffers go back through `spare` for reuse.
+/// Model thread `shard`: applies every batch to every model for the apples i with
+/// i % shards == shard (`shards` from [`Job::Start`]), returns the accumulators per model and
+/// apple (the other apples' stay empty); the last thread done with a batch sends its emptied
+/// buffer back through `spare` for reuse.
 fn model_worker(
     opts: &Options,
+    shard: usize,
     jobs: std::sync::mpsc::Receiver<Job>,
     spare: std::sync::mpsc::SyncSender<Vec<Work>>,
 ) -> Vec<Vec<AppleAcc>> {
     let mut accs: Vec<Vec<AppleAcc>> = Vec::new();
-    let mut radii = Vec::new();
+    let mut radii = Arc::new(Vec::new());
+    // Per apple: whether this thread keeps it (a table, not a division per impact).
+    let mut mine: Vec<bool> = Vec::new();
     for job in jobs {
         match job {
-            Job::Start(r) => {
+            Job::Start(r, shards) => {
                 accs = vec![vec![AppleAcc::default(); r.len()]; opts.models.len()];
+                mine = (0..r.len()).map(|i| i % shards == shard).collect();
                 radii = r;
             }
-            Job::Batch(mut work) => {
+            Job::Batch(work) => {
                 for (model, accs) in opts.models.iter().zip(accs.iter_mut()) {
-                    apply_model(model, accs, &radii, opts, &work);
+                    apply_model(model, accs, &radii, opts, &work, &mine);
                 }
-                work.clear();
-                // The decoding may have enough buffers already.
-                let _ = spare.try_send(work);
+                // Only the last thread to let go of the batch gets it.
+                if let Some(mut work) = Arc::into_inner(work) {
+                    work.clear();
+                    // The decoding may have enough buffers already.
+                    let _ = spare.try_send(work);
+                }
             }
         }
     }
     accs
+}
+
+/// The accumulators of all apples, each taken from the model thread that kept it (`shards`:
+/// the results of the threads at work, in their order).
+fn merge_shards(mut shards: Vec<Vec<Vec<AppleAcc>>>) -> Vec<Vec<AppleAcc>> {
+    let n = shards.len();
+    let Some(first) = shards.first() else {
+        return Vec::new();
+    };
+    let (models, apples) = (first.len(), first.first().map_or(0, Vec::len));
+    (0..models)
+        .map(|m| {
+            (0..apples)
+                .map(|i| {
+                    // Every thread at work holds every apple (the others' empty).
+                    shards
+                        .get_mut(i % n)
+                        .and_then(|shard| shard.get_mut(m))
+                        .and_then(|accs| accs.get_mut(i))
+                        .map(std::mem::take)
+                        .unwrap_or_default()
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// One impact waiting for the models of its basis.
@@ -348,11 +425,21 @@ struct Work {
     sides: [Option<PeakSide>; 2],
 }
 
-/// Feed `work` to one model, in order.
-fn apply_model(model: &Model, accs: &mut [AppleAcc], radii: &[f64], opts: &Options, work: &[Work]) {
+/// Feed `work` to one model, in order, for the apples i with `mine[i]`.
+fn apply_model(
+    model: &Model,
+    accs: &mut [AppleAcc],
+    radii: &[f64],
+    opts: &Options,
+    work: &[Work],
+    mine: &[bool],
+) {
     let basis = model.basis();
     for w in work.iter().filter(|w| w.basis == basis) {
         for side in w.sides.iter().flatten() {
+            if !mine[side.apple] {
+                continue;
+            }
             let mut input = w.imp;
             input.apple_radius_m = radii[side.apple];
             let Some(bruise) = model.evaluate(&input) else {
@@ -395,9 +482,11 @@ struct Engine<'a> {
     need_contacts: bool,
     /// Impacts not yet given to the models (at most [`MODEL_BATCH_IMPACTS`]).
     pending: Vec<Work>,
-    /// To the model thread (`None` once the decoding is over: that ends the thread).
-    jobs: Option<std::sync::mpsc::SyncSender<Job>>,
-    /// Emptied batch buffers from the model thread.
+    /// To each model thread (emptied once the decoding is over: that ends the threads).
+    jobs: Vec<std::sync::mpsc::SyncSender<Job>>,
+    /// Model threads at work (the first ones of `jobs`), chosen at RunInfo.
+    shards: usize,
+    /// Emptied batch buffers from the model threads.
     spare: std::sync::mpsc::Receiver<Vec<Work>>,
 }
 
@@ -504,7 +593,7 @@ impl Engine<'_> {
         }
     }
 
-    /// Hand the pending impacts to the model thread.
+    /// Hand the pending impacts to the model threads.
     fn run_models(&mut self) {
         if self.pending.is_empty() {
             return;
@@ -513,11 +602,11 @@ impl Engine<'_> {
             .spare
             .try_recv()
             .unwrap_or_else(|_| Vec::with_capacity(MODEL_BATCH_IMPACTS));
-        let batch = std::mem::replace(&mut self.pending, next);
-        // The model thread ends only when this sender is dropped, or by a panic, which
+        let batch = Arc::new(std::mem::replace(&mut self.pending, next));
+        // A model thread ends only when its sender is dropped, or by a panic, which
         // `analyse_reader` re-raises when it joins the thread.
-        if let Some(jobs) = &self.jobs {
-            let _ = jobs.send(Job::Batch(batch));
+        for jobs in &self.jobs[..self.shards] {
+            let _ = jobs.send(Job::Batch(Arc::clone(&batch)));
         }
     }
 
@@ -550,8 +639,14 @@ impl Engine<'_> {
                     self.shaking_start_s = Some(info.shaking_start_s);
                 }
                 self.run_models();
-                if let Some(jobs) = &self.jobs {
-                    let _ = jobs.send(Job::Start(radii));
+                let radii = Arc::new(radii);
+                self.shards = self
+                    .opts
+                    .model_threads
+                    .unwrap_or_else(|| auto_model_threads(radii.len(), self.opts.models.len()))
+                    .min(self.jobs.len());
+                for jobs in &self.jobs[..self.shards] {
+                    let _ = jobs.send(Job::Start(Arc::clone(&radii), self.shards));
                 }
                 self.info = Some(info);
             }
@@ -630,7 +725,7 @@ impl Engine<'_> {
         Ok(())
     }
 
-    /// The results, from the accumulators the model thread returned.
+    /// The results, from the accumulators the model threads returned.
     fn finish(self, input: &str, outcome: ReadOutcome, accs: Vec<Vec<AppleAcc>>) -> LogAnalysis {
         let info = self.info.unwrap_or_default();
         let complete =
@@ -796,7 +891,11 @@ pub fn analyse_reader<R: Read>(
 ) -> Result<LogAnalysis, AnalyseError> {
     opts.validate()?;
     let need_contacts = opts.models.iter().any(|m| m.basis() == Basis::Contact);
-    let (jobs, job_rx) = std::sync::mpsc::sync_channel(MODEL_BATCHES_IN_FLIGHT);
+    // Threads for the most the log may need; those not at work wait and return nothing.
+    let spawned = opts.model_threads.unwrap_or(2);
+    let (jobs, job_rxs): (Vec<_>, Vec<_>) = (0..spawned)
+        .map(|_| std::sync::mpsc::sync_channel(MODEL_BATCHES_IN_FLIGHT))
+        .unzip();
     let (spare_tx, spare) = std::sync::mpsc::sync_channel(MODEL_BATCHES_IN_FLIGHT + 1);
     let mut engine = Engine {
         name: input,
@@ -811,20 +910,32 @@ pub fn analyse_reader<R: Read>(
         ends: 0,
         need_contacts,
         pending: Vec::with_capacity(MODEL_BATCH_IMPACTS),
-        jobs: Some(jobs),
+        jobs,
+        shards: 1,
         spare,
     };
     let mut read = opts.read.clone();
     read.decode_ends = need_contacts;
     std::thread::scope(|scope| {
-        let models = scope.spawn(|| model_worker(opts, job_rx, spare_tx));
+        let workers: Vec<_> = job_rxs
+            .into_iter()
+            .enumerate()
+            .map(|(shard, rx)| {
+                let spare = spare_tx.clone();
+                scope.spawn(move || model_worker(opts, shard, rx, spare))
+            })
+            .collect();
+        drop(spare_tx);
         let result = read_log(src, input, &read, |ev| engine.on_event(ev));
-        // Hand over the last impacts and end the model thread, on success and on error alike.
+        // Hand over the last impacts and end the model threads, on success and on error alike.
         engine.run_models();
-        engine.jobs = None;
-        let accs = models
-            .join()
-            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        engine.jobs.clear();
+        let mut results: Vec<_> = workers
+            .into_iter()
+            .map(|w| w.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect();
+        results.truncate(engine.shards);
+        let accs = merge_shards(results);
         let outcome = result?;
         Ok(engine.finish(input, outcome, accs))
     })

@@ -50,6 +50,11 @@ struct ModelArgs {
     /// How repeated impacts at one site combine.
     #[arg(long, value_enum, default_value_t = SiteRuleArg::Max)]
     site_rule: SiteRuleArg,
+    /// Threads that apply the models, each to every n-th apple (1 to 64; the results are the
+    /// same for any number); default: 2 on a machine with two cores or more when apples ×
+    /// models is at least 1,000, else 1.
+    #[arg(long, value_name = "N")]
+    model_threads: Option<usize>,
 }
 
 #[derive(Args, Debug)]
@@ -179,6 +184,7 @@ fn options(m: &ModelArgs, progress: bool) -> Result<Options, AnalyseError> {
         },
         ..Options::default()
     };
+    opts.model_threads = m.model_threads;
     opts.read.progress = progress;
     opts.validate()?;
     Ok(opts)

@@ -200,6 +200,15 @@ fn exit_2_on_usage_and_bad_model_files() {
             .code(),
         Some(2)
     );
+    for n in ["0", "65"] {
+        let out = run(&[s(&log), "--model-threads", n]);
+        assert_eq!(out.status.code(), Some(2), "--model-threads {n}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("--model-threads") && err.contains("give 1 to 64"),
+            "{err}"
+        );
+    }
     let bad = write(
         dir.path(),
         "bad.toml",
