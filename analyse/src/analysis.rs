@@ -61,14 +61,17 @@ pub const MAX_MODEL_THREADS: usize = 64;
 /// model, 2,000, the same; BENCHMARKS.md Session 33).
 pub const TWO_MODEL_THREADS_FROM: usize = 1000;
 
+/// The most threads [`auto_model_threads`] takes.
+const AUTO_MAX_MODEL_THREADS: usize = 2;
+
 /// The number of model threads for a log of `apples` apples and `models` models when none is
 /// given: 2 on a machine with two cores or more when apples × models is at least
 /// [`TWO_MODEL_THREADS_FROM`], else 1. The models share the cores with the reading and the
 /// decoding threads; a second model thread pays only where the models outweigh the decoding.
 pub fn auto_model_threads(apples: usize, models: usize) -> usize {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if cores >= 2 && apples.saturating_mul(models) >= TWO_MODEL_THREADS_FROM {
-        2
+    if cores >= AUTO_MAX_MODEL_THREADS && apples.saturating_mul(models) >= TWO_MODEL_THREADS_FROM {
+        AUTO_MAX_MODEL_THREADS
     } else {
         1
     }
@@ -891,8 +894,9 @@ pub fn analyse_reader<R: Read>(
 ) -> Result<LogAnalysis, AnalyseError> {
     opts.validate()?;
     let need_contacts = opts.models.iter().any(|m| m.basis() == Basis::Contact);
-    // Threads for the most the log may need; those not at work wait and return nothing.
-    let spawned = opts.model_threads.unwrap_or(2);
+    // Threads for the most the log may need (the apples are known only at RunInfo); those not
+    // at work get no job, wait without CPU, and return nothing.
+    let spawned = opts.model_threads.unwrap_or(AUTO_MAX_MODEL_THREADS);
     let (jobs, job_rxs): (Vec<_>, Vec<_>) = (0..spawned)
         .map(|_| std::sync::mpsc::sync_channel(MODEL_BATCHES_IN_FLIGHT))
         .unzip();
