@@ -356,8 +356,14 @@ enum Job {
     Batch(Arc<Vec<Work>>),
 }
 
+/// The model thread (of `shards` at work) that keeps apple `apple`: the one rule both the
+/// threads and the merge of their results follow.
+fn shard_of(apple: usize, shards: usize) -> usize {
+    apple % shards
+}
+
 /// Model thread `shard`: applies every batch to every model for the apples i with
-/// i % shards == shard (`shards` from [`Job::Start`]), returns the accumulators per model and
+/// [`shard_of`]`(i, shards) == shard` (`shards` from [`Job::Start`]), returns the accumulators per model and
 /// apple (the other apples' stay empty); the last thread done with a batch sends its emptied
 /// buffer back through `spare` for reuse.
 fn model_worker(
@@ -374,7 +380,7 @@ fn model_worker(
         match job {
             Job::Start(r, shards) => {
                 accs = vec![vec![AppleAcc::default(); r.len()]; opts.models.len()];
-                mine = (0..r.len()).map(|i| i % shards == shard).collect();
+                mine = (0..r.len()).map(|i| shard_of(i, shards) == shard).collect();
                 radii = r;
             }
             Job::Batch(work) => {
@@ -407,7 +413,7 @@ fn merge_shards(mut shards: Vec<Vec<Vec<AppleAcc>>>) -> Vec<Vec<AppleAcc>> {
                 .map(|i| {
                     // Every thread at work holds every apple (the others' empty).
                     shards
-                        .get_mut(i % n)
+                        .get_mut(shard_of(i, n))
                         .and_then(|shard| shard.get_mut(m))
                         .and_then(|accs| accs.get_mut(i))
                         .map(std::mem::take)
