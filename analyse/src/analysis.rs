@@ -499,35 +499,46 @@ struct Engine<'a> {
     spare: std::sync::mpsc::Receiver<Vec<Work>>,
 }
 
+#[inline]
 fn finite(name: &str, t: f64, field: &str, v: f64) -> Result<f64, AnalyseError> {
     if v.is_finite() {
         Ok(v)
     } else {
-        Err(AnalyseError::BadEvent {
-            path: name.into(),
-            time_s: t,
-            detail: format!("field {field} is {v}"),
-        })
+        Err(bad_event(name, t, format!("field {field} is {v}")))
+    }
+}
+
+/// The error of an event that makes no sense (out of the per-event path: built only on bad
+/// input).
+#[cold]
+#[inline(never)]
+fn bad_event(name: &str, time_s: f64, detail: String) -> AnalyseError {
+    AnalyseError::BadEvent {
+        path: name.into(),
+        time_s,
+        detail,
     }
 }
 
 impl Engine<'_> {
+    #[inline]
     fn apple_index(&self, id: u32, t: f64) -> Result<usize, AnalyseError> {
         if let Some(&i) = self.dense.get(id as usize) {
             if i != u32::MAX {
                 return Ok(i as usize);
             }
         }
-        self.index
-            .get(&id)
-            .copied()
-            .ok_or_else(|| AnalyseError::BadEvent {
-                path: self.name.into(),
-                time_s: t,
-                detail: format!("apple {id} is not in RunInfo's apple table"),
-            })
+        self.index.get(&id).copied().ok_or_else(|| {
+            bad_event(
+                self.name,
+                t,
+                format!("apple {id} is not in RunInfo's apple table"),
+            )
+        })
     }
 
+    /// The other body of a contact event (an apple's id checked against RunInfo's table).
+    #[inline]
     fn other_of(&self, o: &Option<v1::Other>, t: f64) -> Result<OtherBody, AnalyseError> {
         match o.as_ref().and_then(|o| o.body) {
             Some(v1::other::Body::AppleId(id)) => {
@@ -535,11 +546,11 @@ impl Engine<'_> {
                 Ok(OtherBody::Apple(id))
             }
             Some(v1::other::Body::Wall(w)) => Ok(OtherBody::Wall(w)),
-            None => Err(AnalyseError::BadEvent {
-                path: self.name.into(),
-                time_s: t,
-                detail: "contact event without its other body".into(),
-            }),
+            None => Err(bad_event(
+                self.name,
+                t,
+                "contact event without its other body".into(),
+            )),
         }
     }
 
@@ -551,31 +562,35 @@ impl Engine<'_> {
         self.opts.from_s.is_none_or(|a| rel >= a) && self.opts.to_s.is_none_or(|b| rel < b)
     }
 
+    /// The apple(s) a peak touches, each with its body-frame contact point (normalised).
+    #[inline]
     fn sides(
         &self,
         p: &v1::ContactPeak,
         other: OtherBody,
     ) -> Result<[Option<PeakSide>; 2], AnalyseError> {
         let t = p.time_s;
-        let a = self.apple_index(p.apple_id, t)?;
-        let vec = |v: &Option<v1::Vec3>, field: &str| -> Result<[f64; 3], AnalyseError> {
-            let v = v.as_ref().map(|v| [v.x, v.y, v.z]).unwrap_or([0.0; 3]);
-            unit(v).ok_or_else(|| AnalyseError::BadEvent {
-                path: self.name.into(),
-                time_s: t,
-                detail: format!("{field} is not a direction: {v:?}"),
-            })
+        let direction = |v: &Option<v1::Vec3>, field: &str| -> Result<[f64; 3], AnalyseError> {
+            let v = v.as_ref().map_or([0.0; 3], |v| [v.x, v.y, v.z]);
+            match unit(v) {
+                Some(u) => Ok(u),
+                None => Err(bad_event(
+                    self.name,
+                    t,
+                    format!("{field} is not a direction: {v:?}"),
+                )),
+            }
         };
         let first = PeakSide {
-            apple: a,
+            apple: self.apple_index(p.apple_id, t)?,
             other,
-            point: vec(&p.point_body_unit, "point_body_unit")?,
+            point: direction(&p.point_body_unit, "point_body_unit")?,
         };
         let second = match other {
             OtherBody::Apple(id) => Some(PeakSide {
                 apple: self.apple_index(id, t)?,
                 other: OtherBody::Apple(p.apple_id),
-                point: vec(&p.other_point_body_unit, "other_point_body_unit")?,
+                point: direction(&p.other_point_body_unit, "other_point_body_unit")?,
             }),
             OtherBody::Wall(_) => None,
         };

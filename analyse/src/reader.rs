@@ -437,6 +437,10 @@ fn consume(
     let mut channels: Vec<Option<(Kind, u16)>> = Vec::new();
     let mut seen_run_info = false;
     let mut expander: Option<v2::Expander> = None;
+    // The v2 batches, decoded into the same messages each time.
+    let mut begins = v2::ContactBeginBatch::default();
+    let mut peaks = v2::ContactPeakBatch::default();
+    let mut ends = v2::ContactEndBatch::default();
     let mut pending: Option<(String, bool)> = None;
     'batches: while let Ok(batch) = rx.recv() {
         let buf = match batch {
@@ -641,29 +645,38 @@ fn consume(
                                 time_s: t_s,
                                 detail: e.to_string(),
                             };
+                            // Each batch is decoded into the same message (its columns keep
+                            // their buffers) and its events go straight to `on_event`.
+                            let visit = |e: v2::VisitError<AnalyseError>| match e {
+                                v2::VisitError::Expand(e) => bad(e),
+                                v2::VisitError::Visitor(e) => e,
+                            };
                             match kind {
                                 Kind::BeginBatch => {
-                                    let b = v2::ContactBeginBatch::decode(data.as_ref())
-                                        .map_err(decode_err)?;
-                                    x.begins(&b).map_err(bad)?;
+                                    begins.clear();
+                                    begins.merge(data.as_ref()).map_err(decode_err)?;
+                                    // Opens the contacts; the begins themselves are not used.
+                                    x.for_each_begin(&begins, |_| Ok(())).map_err(visit)?;
                                 }
                                 Kind::PeakBatch => {
-                                    let b = v2::ContactPeakBatch::decode(data.as_ref())
-                                        .map_err(decode_err)?;
-                                    for p in x.peaks(&b).map_err(bad)? {
-                                        on_event(LogEvent::Peak(p))?;
-                                    }
+                                    peaks.clear();
+                                    peaks.merge(data.as_ref()).map_err(decode_err)?;
+                                    x.for_each_peak(&peaks, |p| on_event(LogEvent::Peak(p)))
+                                        .map_err(visit)?;
                                 }
                                 _ => {
                                     // Always expanded (it closes the contacts), emitted only
                                     // when asked for.
-                                    let b = v2::ContactEndBatch::decode(data.as_ref())
-                                        .map_err(decode_err)?;
-                                    for e in x.ends(&b).map_err(bad)? {
+                                    ends.clear();
+                                    ends.merge(data.as_ref()).map_err(decode_err)?;
+                                    x.for_each_end(&ends, |e| {
                                         if opts.decode_ends {
-                                            on_event(LogEvent::End(e))?;
+                                            on_event(LogEvent::End(e))
+                                        } else {
+                                            Ok(())
                                         }
-                                    }
+                                    })
+                                    .map_err(visit)?;
                                 }
                             }
                             continue;

@@ -115,6 +115,7 @@ pub enum ExpandError {
 // Octahedral unit vectors
 // ------------------------------------------------------------------------------------------
 
+#[inline]
 fn sign(x: f64) -> f64 {
     if x >= 0.0 {
         1.0
@@ -141,6 +142,7 @@ pub fn oct_encode(p: [f64; 3]) -> Option<[i32; 2]> {
 }
 
 /// Decode an octahedral pair into a unit vector (the formula in the .proto).
+#[inline]
 pub fn oct_decode(e: [i32; 2]) -> [f64; 3] {
     let mut x = f64::from(e[0].clamp(-32767, 32767)) / OCT_SCALE;
     let mut y = f64::from(e[1].clamp(-32767, 32767)) / OCT_SCALE;
@@ -168,6 +170,7 @@ pub fn other_code(o: &Option<v1::Other>) -> Option<u32> {
 }
 
 /// The v1 `Other` of an `other_body` code (`None` for 0 and 7..15).
+#[inline]
 pub fn other_of_code(code: u32) -> Option<v1::Other> {
     let body = if code >= APPLE_OFFSET {
         v1::other::Body::AppleId(code - APPLE_OFFSET)
@@ -235,8 +238,9 @@ struct Header<'a> {
 /// Access to a batch's [`Header`] columns.
 trait BatchHeader {
     fn header(&mut self) -> Header<'_>;
-    /// Step and contact id of each of the batch's `event_count` events, checked.
-    fn steps_ids(&self, message: &'static str) -> Result<Vec<(u64, u64)>, ExpandError>;
+    /// Step and contact id of each of the batch's `event_count` events, checked one at a time
+    /// (the column lengths up front).
+    fn steps_ids(&self, message: &'static str) -> Result<StepsIds<'_>, ExpandError>;
 }
 
 macro_rules! batch_header {
@@ -251,8 +255,8 @@ macro_rules! batch_header {
                     contact_id_delta: &mut self.contact_id_delta,
                 }
             }
-            fn steps_ids(&self, message: &'static str) -> Result<Vec<(u64, u64)>, ExpandError> {
-                decode_steps_ids(
+            fn steps_ids(&self, message: &'static str) -> Result<StepsIds<'_>, ExpandError> {
+                StepsIds::new(
                     message,
                     self.first_step,
                     self.first_contact_id,
@@ -548,8 +552,11 @@ pub struct Expander {
     /// own functions took a sixth of the decoding thread's samples, besides their searches
     /// inlined into [`Expander::peaks`] and [`Expander::begins`] (Session 32, BENCHMARKS.md (d)).
     open: FxHashMap<u64, Open>,
+    /// Per-event flags of the batch at hand (a buffer reused from batch to batch).
+    flags: Vec<bool>,
 }
 
+#[inline]
 fn check_len(
     message: &'static str,
     column: &'static str,
@@ -568,46 +575,88 @@ fn check_len(
     }
 }
 
-/// Steps and contact ids of a batch's events.
-fn decode_steps_ids(
+/// The steps and contact ids of a batch's events, decoded from its delta columns one event at
+/// a time (no buffer per batch).
+struct StepsIds<'a> {
     message: &'static str,
-    first_step: u64,
-    first_id: u64,
-    step_delta: &[i64],
-    id_delta: &[i64],
-    n: usize,
-) -> Result<Vec<(u64, u64)>, ExpandError> {
-    check_len(message, "step_delta", step_delta.len(), n)?;
-    check_len(message, "contact_id_delta", id_delta.len(), n)?;
-    let mut step = i128::from(first_step);
-    let mut id = i128::from(first_id);
-    let mut out = Vec::with_capacity(n);
-    for (ds, di) in step_delta.iter().zip(id_delta) {
-        step += i128::from(*ds);
-        id += i128::from(*di);
-        let s = u64::try_from(step).map_err(|_| ExpandError::Value {
-            message,
-            column: "step_delta",
-            what: format!("step {step} out of range"),
-        })?;
-        let i = u64::try_from(id).map_err(|_| ExpandError::Value {
-            message,
-            column: "contact_id_delta",
-            what: format!("contact id {id} out of range"),
-        })?;
-        out.push((s, i));
-    }
-    Ok(out)
+    step: u64,
+    id: u64,
+    deltas: std::iter::Zip<std::slice::Iter<'a, i64>, std::slice::Iter<'a, i64>>,
 }
 
-/// Per-event flags from an index list (ascending indices below `n`).
-fn flags(
+impl<'a> StepsIds<'a> {
+    /// Checks that both delta columns have `n` entries.
+    fn new(
+        message: &'static str,
+        first_step: u64,
+        first_id: u64,
+        step_delta: &'a [i64],
+        id_delta: &'a [i64],
+        n: usize,
+    ) -> Result<Self, ExpandError> {
+        check_len(message, "step_delta", step_delta.len(), n)?;
+        check_len(message, "contact_id_delta", id_delta.len(), n)?;
+        Ok(Self {
+            message,
+            step: first_step,
+            id: first_id,
+            deltas: step_delta.iter().zip(id_delta),
+        })
+    }
+}
+
+impl Iterator for StepsIds<'_> {
+    type Item = Result<(u64, u64), ExpandError>;
+
+    #[inline]
+    fn next(&mut self) -> Option<Self::Item> {
+        let (&ds, &di) = self.deltas.next()?;
+        let (Some(step), Some(id)) = (
+            self.step.checked_add_signed(ds),
+            self.id.checked_add_signed(di),
+        ) else {
+            return Some(Err(self.out_of_range(ds, di)));
+        };
+        self.step = step;
+        self.id = id;
+        Some(Ok((step, id)))
+    }
+}
+
+impl StepsIds<'_> {
+    /// The error of a step or id that leaves the u64 range (the step's first).
+    #[cold]
+    fn out_of_range(&self, ds: i64, di: i64) -> ExpandError {
+        let step = i128::from(self.step) + i128::from(ds);
+        if u64::try_from(step).is_err() {
+            return ExpandError::Value {
+                message: self.message,
+                column: "step_delta",
+                what: format!("step {step} out of range"),
+            };
+        }
+        ExpandError::Value {
+            message: self.message,
+            column: "contact_id_delta",
+            what: format!(
+                "contact id {} out of range",
+                i128::from(self.id) + i128::from(di)
+            ),
+        }
+    }
+}
+
+/// Per-event flags from an index list (ascending indices below `n`), into `f` (reused).
+#[inline]
+fn flags_into(
+    f: &mut Vec<bool>,
     message: &'static str,
     column: &'static str,
     index: &[u32],
     n: usize,
-) -> Result<Vec<bool>, ExpandError> {
-    let mut f = vec![false; n];
+) -> Result<(), ExpandError> {
+    f.clear();
+    f.resize(n, false);
     for &i in index {
         match f.get_mut(i as usize) {
             Some(x) => *x = true,
@@ -620,9 +669,36 @@ fn flags(
             }
         }
     }
-    Ok(f)
+    Ok(())
 }
 
+/// Why [`Expander::for_each_begin`], [`Expander::for_each_peak`] or
+/// [`Expander::for_each_end`] stopped.
+#[derive(Debug, PartialEq)]
+pub enum VisitError<E> {
+    /// The batch is malformed or inconsistent with the log before it.
+    Expand(ExpandError),
+    /// The visitor returned this error.
+    Visitor(E),
+}
+
+impl<E> From<ExpandError> for VisitError<E> {
+    fn from(e: ExpandError) -> Self {
+        VisitError::Expand(e)
+    }
+}
+
+impl VisitError<std::convert::Infallible> {
+    /// The expansion error (a visitor that cannot fail).
+    fn expand(self) -> ExpandError {
+        match self {
+            VisitError::Expand(e) => e,
+            VisitError::Visitor(never) => match never {},
+        }
+    }
+}
+
+#[inline]
 fn vec3(p: [f64; 3]) -> v1::Vec3 {
     v1::Vec3 {
         x: p[0],
@@ -648,6 +724,7 @@ impl Expander {
             dt_s: info.dt_s,
             apples,
             open: FxHashMap::default(),
+            flags: Vec::new(),
         })
     }
 
@@ -656,6 +733,7 @@ impl Expander {
         self.open.len()
     }
 
+    #[inline]
     fn apple(
         &self,
         message: &'static str,
@@ -672,18 +750,22 @@ impl Expander {
             })
     }
 
-    /// The begins of a batch.
-    pub fn begins(&mut self, b: &ContactBeginBatch) -> Result<Vec<v1::ContactBegin>, ExpandError> {
+    /// Open the contacts of a begin batch, handing each rebuilt begin to `f` in batch order.
+    /// Stops at the first malformed event or error of `f`.
+    pub fn for_each_begin<E>(
+        &mut self,
+        b: &ContactBeginBatch,
+        mut f: impl FnMut(v1::ContactBegin) -> Result<(), E>,
+    ) -> Result<(), VisitError<E>> {
         const M: &str = "ContactBeginBatch";
         let n = b.event_count as usize;
         let si = b.steps_ids(M)?;
         check_len(M, "apple_id", b.apple_id.len(), n)?;
         check_len(M, "other_body", b.other_body.len(), n)?;
         check_len(M, "impact_speed_m_per_s", b.impact_speed_m_per_s.len(), n)?;
-        let settling = flags(M, "settling_index", &b.settling_index, n)?;
-        let mut out = Vec::with_capacity(n);
-        for i in 0..n {
-            let (step, id) = si[i];
+        flags_into(&mut self.flags, M, "settling_index", &b.settling_index, n)?;
+        for (i, step_id) in si.enumerate() {
+            let (step, id) = step_id?;
             let apple = b.apple_id[i];
             let code = b.other_body[i];
             let other = other_of_code(code).ok_or_else(|| ExpandError::Value {
@@ -699,18 +781,19 @@ impl Expander {
                 (r1, m1)
             };
             let time_s = step as f64 * self.dt_s;
+            let settling = self.flags[i];
             self.open.insert(
                 id,
                 Open {
                     apple,
                     other,
                     begin_time_s: time_s,
-                    settling: settling[i],
+                    settling,
                     r_star_m: r_star,
                     peaks: 0,
                 },
             );
-            out.push(v1::ContactBegin {
+            f(v1::ContactBegin {
                 contact_id: id,
                 time_s,
                 apple_id: apple,
@@ -719,28 +802,33 @@ impl Expander {
                 impact_speed_clamped_m_per_s: 0.0,
                 k_n_per_m1_5: 0.0,
                 c_kg_per_m0_5_s: 0.0,
-                settling: settling[i],
+                settling,
                 effective_radius_m: r_star,
                 effective_mass_kg: m_star,
-            });
+            })
+            .map_err(VisitError::Visitor)?;
         }
-        Ok(out)
+        Ok(())
     }
 
-    /// The peaks of a batch (their contacts must have begun earlier in the log).
-    pub fn peaks(&mut self, b: &ContactPeakBatch) -> Result<Vec<v1::ContactPeak>, ExpandError> {
+    /// The peaks of a batch, each handed to `f` in batch order (their contacts must have begun
+    /// earlier in the log). Stops at the first malformed event or error of `f`.
+    pub fn for_each_peak<E>(
+        &mut self,
+        b: &ContactPeakBatch,
+        mut f: impl FnMut(v1::ContactPeak) -> Result<(), E>,
+    ) -> Result<(), VisitError<E>> {
         const M: &str = "ContactPeakBatch";
         let n = b.event_count as usize;
         let si = b.steps_ids(M)?;
         check_len(M, "force_n", b.force_n.len(), n)?;
         check_len(M, "overlap_m", b.overlap_m.len(), n)?;
         check_len(M, "point_body_oct", b.point_body_oct.len(), 2 * n)?;
-        let settling = flags(M, "settling_index", &b.settling_index, n)?;
+        flags_into(&mut self.flags, M, "settling_index", &b.settling_index, n)?;
         let mut others = b.other_point_body_oct.chunks_exact(2);
         let mut used_others = 0usize;
-        let mut out = Vec::with_capacity(n);
-        for i in 0..n {
-            let (step, id) = si[i];
+        for (i, step_id) in si.enumerate() {
+            let (step, id) = step_id?;
             let c = self.open.get_mut(&id).ok_or(ExpandError::UnknownContact {
                 message: M,
                 contact_id: id,
@@ -749,7 +837,7 @@ impl Expander {
             let other_point = match c.other.body {
                 Some(v1::other::Body::AppleId(_)) => {
                     used_others += 1;
-                    let o = others.next().ok_or(ExpandError::Column {
+                    let o = others.next().ok_or_else(|| ExpandError::Column {
                         message: M,
                         column: "other_point_body_oct",
                         got: b.other_point_body_oct.len(),
@@ -761,7 +849,7 @@ impl Expander {
             };
             let index = c.peaks;
             c.peaks += 1;
-            out.push(v1::ContactPeak {
+            f(v1::ContactPeak {
                 contact_id: id,
                 time_s: step as f64 * self.dt_s,
                 apple_id: c.apple,
@@ -770,10 +858,11 @@ impl Expander {
                 overlap_m: f64::from(b.overlap_m[i]),
                 point_body_unit: Some(vec3(point)),
                 other_point_body_unit: other_point,
-                settling: settling[i],
+                settling: self.flags[i],
                 peak_index: index,
                 effective_radius_m: c.r_star_m,
-            });
+            })
+            .map_err(VisitError::Visitor)?;
         }
         check_len(
             M,
@@ -781,11 +870,17 @@ impl Expander {
             b.other_point_body_oct.len(),
             2 * used_others,
         )?;
-        Ok(out)
+        Ok(())
     }
 
-    /// The ends of a batch (their contacts must have begun earlier in the log; they are closed).
-    pub fn ends(&mut self, b: &ContactEndBatch) -> Result<Vec<v1::ContactEnd>, ExpandError> {
+    /// Close the contacts of an end batch (they must have begun earlier in the log), handing
+    /// each rebuilt end to `f` in batch order. Stops at the first malformed event or error of
+    /// `f`.
+    pub fn for_each_end<E>(
+        &mut self,
+        b: &ContactEndBatch,
+        mut f: impl FnMut(v1::ContactEnd) -> Result<(), E>,
+    ) -> Result<(), VisitError<E>> {
         const M: &str = "ContactEndBatch";
         let n = b.event_count as usize;
         let si = b.steps_ids(M)?;
@@ -800,16 +895,21 @@ impl Expander {
         if !b.plastic_work_j.is_empty() {
             check_len(M, "plastic_work_j", b.plastic_work_j.len(), n)?;
         }
-        let open_at_end = flags(M, "open_at_end_index", &b.open_at_end_index, n)?;
-        let mut out = Vec::with_capacity(n);
-        for i in 0..n {
-            let (step, id) = si[i];
+        flags_into(
+            &mut self.flags,
+            M,
+            "open_at_end_index",
+            &b.open_at_end_index,
+            n,
+        )?;
+        for (i, step_id) in si.enumerate() {
+            let (step, id) = step_id?;
             let c = self.open.remove(&id).ok_or(ExpandError::UnknownContact {
                 message: M,
                 contact_id: id,
             })?;
             let time_s = step as f64 * self.dt_s;
-            out.push(v1::ContactEnd {
+            f(v1::ContactEnd {
                 contact_id: id,
                 time_s,
                 apple_id: c.apple,
@@ -821,10 +921,44 @@ impl Expander {
                 dissipated_energy_j: f64::from(b.dissipated_energy_j[i]),
                 plastic_work_j: b.plastic_work_j.get(i).map_or(0.0, |w| f64::from(*w)),
                 settling: c.settling,
-                open_at_end: open_at_end[i],
+                open_at_end: self.flags[i],
                 peak_count: c.peaks,
-            });
+            })
+            .map_err(VisitError::Visitor)?;
         }
+        Ok(())
+    }
+
+    /// The begins of a batch (their contacts are opened).
+    pub fn begins(&mut self, b: &ContactBeginBatch) -> Result<Vec<v1::ContactBegin>, ExpandError> {
+        let mut out = Vec::with_capacity(b.event_count as usize);
+        self.for_each_begin(b, |e| {
+            out.push(e);
+            Ok(())
+        })
+        .map_err(VisitError::expand)?;
+        Ok(out)
+    }
+
+    /// The peaks of a batch (their contacts must have begun earlier in the log).
+    pub fn peaks(&mut self, b: &ContactPeakBatch) -> Result<Vec<v1::ContactPeak>, ExpandError> {
+        let mut out = Vec::with_capacity(b.event_count as usize);
+        self.for_each_peak(b, |e| {
+            out.push(e);
+            Ok(())
+        })
+        .map_err(VisitError::expand)?;
+        Ok(out)
+    }
+
+    /// The ends of a batch (their contacts must have begun earlier in the log; they are closed).
+    pub fn ends(&mut self, b: &ContactEndBatch) -> Result<Vec<v1::ContactEnd>, ExpandError> {
+        let mut out = Vec::with_capacity(b.event_count as usize);
+        self.for_each_end(b, |e| {
+            out.push(e);
+            Ok(())
+        })
+        .map_err(VisitError::expand)?;
         Ok(out)
     }
 

@@ -374,7 +374,34 @@ fn malformed_batches_are_errors_not_panics() {
         impact_speed_m_per_s: vec![0.1],
         ..Default::default()
     };
-    assert!(x.begins(&negative).is_err());
+    assert_eq!(
+        x.begins(&negative),
+        Err(v2::ExpandError::Value {
+            message: "ContactBeginBatch",
+            column: "step_delta",
+            what: "step -1 out of range".into(),
+        })
+    );
+    // An id beyond u64 (the step is fine): the id's column is named, with its value.
+    let id_overflow = v2::ContactBeginBatch {
+        event_count: 2,
+        first_step: 10,
+        first_contact_id: u64::MAX - 1,
+        step_delta: vec![0, 0],
+        contact_id_delta: vec![1, 1],
+        apple_id: vec![0, 0],
+        other_body: vec![1, 1],
+        impact_speed_m_per_s: vec![0.1, 0.1],
+        ..Default::default()
+    };
+    assert_eq!(
+        x.begins(&id_overflow),
+        Err(v2::ExpandError::Value {
+            message: "ContactBeginBatch",
+            column: "contact_id_delta",
+            what: format!("contact id {} out of range", u128::from(u64::MAX) + 1),
+        })
+    );
     let mut b = Batcher::new(1e-4, 0.1).unwrap();
     b.advance(0.0);
     let off_grid = v1::ContactBegin {
@@ -387,4 +414,82 @@ fn malformed_batches_are_errors_not_panics() {
         Err(v2::BatchError::OffGrid { .. })
     ));
     assert!(Batcher::new(0.0, 0.1).is_err());
+}
+
+/// The visitors hand over the events the `Vec` functions return, in the same order, and stop
+/// at the visitor's first error (the batch's later events are not visited).
+#[test]
+fn the_visitors_give_the_events_and_stop_at_the_first_error() {
+    let events = vec![
+        (0.0990, Ev::B(begin(7, 990, other_apple(1), true))),
+        (0.1001, Ev::B(begin(8, 1001, floor(), false))),
+        (0.1003, Ev::P(peak(8, 1003, floor(), false))),
+        (0.1012, Ev::P(peak(7, 1005, other_apple(1), false))),
+        (0.1013, Ev::E(end(7, 1013, false))),
+        (0.1100, Ev::P(peak(8, 1100, floor(), false))),
+        (0.2500, Ev::Other),
+        (0.2500, Ev::E(end(8, 2500, true))),
+    ];
+    let batches = run(&events);
+    let want = v2::expand(&info(), batches.iter().map(|(_, b)| b)).unwrap();
+    assert_eq!(want.len(), 7);
+
+    let mut x = Expander::new(&info()).unwrap();
+    let mut got = Vec::new();
+    for (_, b) in &batches {
+        let r: Result<(), v2::VisitError<()>> = match b {
+            Batch::Begin(m) => x.for_each_begin(m, |e| {
+                got.push(v2::Event::Begin(e));
+                Ok(())
+            }),
+            Batch::Peak(m) => x.for_each_peak(m, |e| {
+                got.push(v2::Event::Peak(e));
+                Ok(())
+            }),
+            Batch::End(m) => x.for_each_end(m, |e| {
+                got.push(v2::Event::End(e));
+                Ok(())
+            }),
+        };
+        r.unwrap();
+    }
+    assert_eq!(got, want);
+    assert_eq!(x.open_contacts(), 0, "both contacts ended");
+
+    // A visitor that fails at the second peak of the three: two visits, its error back.
+    let mut x = Expander::new(&info()).unwrap();
+    for (_, b) in &batches[..2] {
+        let Batch::Begin(m) = b else { unreachable!() };
+        x.for_each_begin(m, |_| Ok::<(), ()>(())).unwrap();
+    }
+    let Batch::Peak(m) = &batches[2].1 else {
+        unreachable!()
+    };
+    let mut visits = 0;
+    let r = x.for_each_peak(m, |p| {
+        visits += 1;
+        if visits == 2 {
+            Err(p.contact_id)
+        } else {
+            Ok(())
+        }
+    });
+    assert_eq!(r, Err(v2::VisitError::Visitor(7)));
+    assert_eq!(visits, 2);
+    // A malformed batch is the expander's error, before any visit.
+    let mut short = m.clone();
+    short.force_n.pop();
+    let mut visits = 0;
+    let r = x.for_each_peak(&short, |_| {
+        visits += 1;
+        Ok::<(), ()>(())
+    });
+    assert!(matches!(
+        r,
+        Err(v2::VisitError::Expand(v2::ExpandError::Column {
+            column: "force_n",
+            ..
+        }))
+    ));
+    assert_eq!(visits, 0);
 }
