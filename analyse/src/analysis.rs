@@ -17,7 +17,7 @@
 //!   RunInfo, undamaged ones counting 0 (the paper's average of per-apple maxima); the histogram
 //!   counts apples per 1 mm class [0,1), [1,2), … of their maximum depth.
 use crate::error::AnalyseError;
-use crate::model::{Basis, ImpactInput, Model};
+use crate::model::{Basis, Bruise, ImpactInput, Model};
 use crate::reader::{read_log, LogEvent, ReadOptions, ReadOutcome};
 use crate::sites::{unit, Site, SiteRule, SiteSet};
 use fruitdem_schemas::v1;
@@ -334,12 +334,33 @@ struct OpenContact {
     sides: [Option<PeakSide>; 2],
 }
 
-/// Impacts handed to the models at a time (ours; a speed choice only). The models run on
-/// threads of their own ([`Options::model_threads`], each keeping every n-th apple), one batch
-/// behind the decoding (a pipeline: reading and decompressing, decoding, the models); each
-/// model sees every impact of an apple in the log's order, so the results are those of a
+/// Fewest impacts handed to the models at a time ([`model_batch_impacts`]). The models run
+/// on threads of their own ([`Options::model_threads`], each keeping every n-th apple), one
+/// batch behind the decoding (a pipeline: reading and decompressing, decoding, the models);
+/// each model sees every impact of an apple in the log's order, so the results are those of a
 /// single pass.
 pub const MODEL_BATCH_IMPACTS: usize = 4096;
+
+/// Impacts per apple in a batch of the models ([`model_batch_impacts`]; ours, a speed choice
+/// only).
+pub const MODEL_BATCH_IMPACTS_PER_APPLE: usize = 32;
+
+/// Most impacts in a batch of the models ([`model_batch_impacts`]; ours: it bounds the memory
+/// of the batches in flight, about 11.5 MB each at 176 bytes an impact).
+pub const MAX_MODEL_BATCH_IMPACTS: usize = 65536;
+
+/// Impacts handed to the models at a time for a log of `apples` apples (ours; a speed choice
+/// only): [`MODEL_BATCH_IMPACTS_PER_APPLE`] per apple, within [`MODEL_BATCH_IMPACTS`] and
+/// [`MAX_MODEL_BATCH_IMPACTS`]. A model thread applies a batch apple after apple, so an
+/// apple's sites are read once per batch instead of once per impact: on the bulk bin's
+/// 10-minute log (2,000 apples, 228 sites each at the end) 64-ki-impact batches made `paper`
+/// 25–30 % faster than batches of 4,096, three models 29 % (Session 34, BENCHMARKS.md (d)).
+/// Small boxes keep 4,096 (signal3's 83 apples get 49 impacts each per batch already).
+pub fn model_batch_impacts(apples: usize) -> usize {
+    apples
+        .saturating_mul(MODEL_BATCH_IMPACTS_PER_APPLE)
+        .clamp(MODEL_BATCH_IMPACTS, MAX_MODEL_BATCH_IMPACTS)
+}
 
 /// Batches in flight between the decoding and each model thread (ours; a speed choice only:
 /// eight instead of two, together with [`crate::reader::CHUNKS_IN_FLIGHT`], made a pass 18–20 %
@@ -376,6 +397,7 @@ fn model_worker(
     let mut radii = Arc::new(Vec::new());
     // Per apple: whether this thread keeps it (a table, not a division per impact).
     let mut mine: Vec<bool> = Vec::new();
+    let mut grouped = Grouped::default();
     for job in jobs {
         match job {
             Job::Start(r, shards) => {
@@ -385,7 +407,7 @@ fn model_worker(
             }
             Job::Batch(work) => {
                 for (model, accs) in opts.models.iter().zip(accs.iter_mut()) {
-                    apply_model(model, accs, &radii, opts, &work, &mine);
+                    apply_model(model, accs, &radii, opts, &work, &mine, &mut grouped);
                 }
                 // Only the last thread to let go of the batch gets it.
                 if let Some(mut work) = Arc::into_inner(work) {
@@ -433,8 +455,34 @@ struct Work {
     force_n: f64,
     sides: [Option<PeakSide>; 2],
 }
+const _: () = assert!(
+    std::mem::size_of::<Work>() == 176,
+    "the size MAX_MODEL_BATCH_IMPACTS's memory bound is written for"
+);
 
-/// Feed `work` to one model, in order, for the apples i with `mine[i]`.
+/// One apple's side of an impact, its bruise evaluated, waiting in [`Grouped`].
+#[derive(Debug, Clone, Copy)]
+struct SideBruise {
+    time_s: f64,
+    force_n: f64,
+    other: OtherBody,
+    point: [f64; 3],
+    /// `None`: below the model's threshold.
+    bruise: Option<Bruise>,
+}
+
+/// A model thread's buffers for one batch, its sides grouped by apple (reused).
+#[derive(Debug, Default)]
+struct Grouped {
+    /// Per apple, where its sides start in `sides` (then, while filling, where the next goes).
+    start: Vec<u32>,
+    /// The sides, apple after apple, each apple's in log order.
+    sides: Vec<SideBruise>,
+}
+
+/// Feed `work` to one model for the apples i with `mine[i]`: each apple's impacts in log
+/// order, apple after apple (ours, a speed choice only: an apple's sites are then read once per
+/// batch instead of once per impact; the apples' results do not depend on one another).
 fn apply_model(
     model: &Model,
     accs: &mut [AppleAcc],
@@ -442,34 +490,71 @@ fn apply_model(
     opts: &Options,
     work: &[Work],
     mine: &[bool],
+    g: &mut Grouped,
 ) {
     let basis = model.basis();
-    for w in work.iter().filter(|w| w.basis == basis) {
-        for side in w.sides.iter().flatten() {
-            if !mine[side.apple] {
-                continue;
-            }
-            let mut input = w.imp;
-            input.apple_radius_m = radii[side.apple];
-            let Some(bruise) = model.evaluate(&input) else {
+    let ours = || {
+        work.iter()
+            .filter(move |w| w.basis == basis)
+            .flat_map(|w| w.sides.iter().flatten().map(move |side| (w, side)))
+            .filter(|(_, side)| mine[side.apple])
+    };
+    // Count the sides per apple, then place each (evaluated) at its apple's next slot.
+    g.start.clear();
+    g.start.resize(accs.len() + 1, 0);
+    for (_, side) in ours() {
+        g.start[side.apple + 1] += 1;
+    }
+    for i in 1..g.start.len() {
+        g.start[i] += g.start[i - 1];
+    }
+    let total = g.start[accs.len()] as usize;
+    let empty = SideBruise {
+        time_s: 0.0,
+        force_n: 0.0,
+        other: OtherBody::Wall(0),
+        point: [0.0; 3],
+        bruise: None,
+    };
+    g.sides.clear();
+    g.sides.resize(total, empty);
+    for (w, side) in ours() {
+        let mut input = w.imp;
+        input.apple_radius_m = radii[side.apple];
+        let at = &mut g.start[side.apple];
+        g.sides[*at as usize] = SideBruise {
+            time_s: w.time_s,
+            force_n: w.force_n,
+            other: side.other,
+            point: side.point,
+            bruise: model.evaluate(&input),
+        };
+        *at += 1;
+    }
+    // `start[i]` is now where apple i's sides end (and apple i + 1's begin).
+    let mut from = 0;
+    for (i, acc) in accs.iter_mut().enumerate() {
+        let to = g.start[i] as usize;
+        for s in &g.sides[from..to] {
+            let Some(bruise) = s.bruise else {
                 continue;
             };
-            let acc = &mut accs[side.apple];
             acc.impacts += 1;
             let rank = bruise.depth_mm.or(bruise.volume_mm3).unwrap_or(0.0);
             if acc.worst.is_none_or(|(r, ..)| rank > r) {
-                acc.worst = Some((rank, w.time_s, side.other, w.force_n));
+                acc.worst = Some((rank, s.time_s, s.other, s.force_n));
                 acc.worst_depth_mm = bruise.depth_mm;
             }
             acc.sites.add_impact(
-                input.apple_radius_m,
-                side.point,
+                radii[i],
+                s.point,
                 &bruise,
-                w.time_s,
+                s.time_s,
                 opts.site_radius_m,
                 opts.site_rule,
             );
         }
+        from = to;
     }
 }
 
@@ -489,8 +574,10 @@ struct Engine<'a> {
     peaks: u64,
     ends: u64,
     need_contacts: bool,
-    /// Impacts not yet given to the models (at most [`MODEL_BATCH_IMPACTS`]).
+    /// Impacts not yet given to the models (at most `batch_impacts`).
     pending: Vec<Work>,
+    /// Impacts per batch ([`model_batch_impacts`] of the log's apples, from RunInfo).
+    batch_impacts: usize,
     /// To each model thread (emptied once the decoding is over: that ends the threads).
     jobs: Vec<std::sync::mpsc::SyncSender<Job>>,
     /// Model threads at work (the first ones of `jobs`), chosen at RunInfo.
@@ -612,7 +699,7 @@ impl Engine<'_> {
             force_n,
             sides: *sides,
         });
-        if self.pending.len() >= MODEL_BATCH_IMPACTS {
+        if self.pending.len() >= self.batch_impacts {
             self.run_models();
         }
     }
@@ -625,7 +712,7 @@ impl Engine<'_> {
         let next = self
             .spare
             .try_recv()
-            .unwrap_or_else(|_| Vec::with_capacity(MODEL_BATCH_IMPACTS));
+            .unwrap_or_else(|_| Vec::with_capacity(self.batch_impacts));
         let batch = Arc::new(std::mem::replace(&mut self.pending, next));
         // A model thread ends only when its sender is dropped, or by a panic, which
         // `analyse_reader` re-raises when it joins the thread.
@@ -663,6 +750,7 @@ impl Engine<'_> {
                     self.shaking_start_s = Some(info.shaking_start_s);
                 }
                 self.run_models();
+                self.batch_impacts = model_batch_impacts(radii.len());
                 let radii = Arc::new(radii);
                 self.shards = self
                     .opts
@@ -935,6 +1023,7 @@ pub fn analyse_reader<R: Read>(
         ends: 0,
         need_contacts,
         pending: Vec::with_capacity(MODEL_BATCH_IMPACTS),
+        batch_impacts: MODEL_BATCH_IMPACTS,
         jobs,
         shards: 1,
         spare,

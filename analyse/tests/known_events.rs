@@ -482,3 +482,105 @@ fn generic_regressions_power_and_linear() {
         "linear",
     );
 }
+
+/// Three apples whose impacts interleave in the log, with pair impacts that reach two apples
+/// at once: each apple must see its own impacts in log order (the first impact fixes a site's
+/// centre and first time; of two equally bad impacts the earlier stays the worst), whatever
+/// order the models take the apples in. Site radius √(R·δ) = 6.1 mm, 9.3° on R = 37.8 mm.
+#[test]
+fn interleaved_apples_each_see_their_impacts_in_log_order() {
+    let mut b = LogBuilder::new();
+    b.run_info(&run_info(&[R0, R0, R0], 0.0));
+    let d = 0.001;
+    b.peak(&pair_peak(
+        1,
+        1.0,
+        0,
+        1,
+        50.0,
+        d,
+        R0,
+        dir_deg(0.0),
+        dir_deg(90.0),
+    ));
+    b.peak(&wall_peak(2, 1.1, 1, 60.0, d, R0, dir_deg(94.0), false));
+    b.peak(&wall_peak(3, 1.2, 0, 45.0, d, R0, dir_deg(40.0), false));
+    b.peak(&pair_peak(
+        4,
+        1.3,
+        2,
+        0,
+        55.0,
+        d,
+        R0,
+        dir_deg(120.0),
+        dir_deg(3.0),
+    ));
+    b.peak(&wall_peak(5, 1.4, 2, 55.0, d, R0, dir_deg(60.0), false));
+    b.peak(&wall_peak(6, 1.5, 1, 40.0, d, R0, dir_deg(170.0), false));
+    b.summary(2.0, false);
+    let log = b.finish();
+    // Per apple: (first time, impacts, worst time, worst force) of each site, then the apple's
+    // worst (time, against, force) and its impacts above threshold.
+    type SiteWant = (f64, u32, f64, f64);
+    type AppleWant<'a> = (&'a [SiteWant], (f64, &'a str, f64), u32);
+    let want: [AppleWant; 3] = [
+        (
+            &[(1.0, 2, 1.3, 55.0), (1.2, 1, 1.2, 45.0)],
+            (1.3, "apple 2", 55.0),
+            3,
+        ),
+        (
+            &[(1.0, 2, 1.1, 60.0), (1.5, 1, 1.5, 40.0)],
+            (1.1, "floor", 60.0),
+            3,
+        ),
+        (
+            &[(1.3, 1, 1.3, 55.0), (1.4, 1, 1.4, 55.0)],
+            (1.3, "apple 0", 55.0),
+            2,
+        ),
+    ];
+    for threads in [1, 2, 3] {
+        let opts = Options {
+            model_threads: Some(threads),
+            ..Options::default()
+        };
+        let a = analyse(&log, &opts);
+        for (i, (sites, (t, against, f), impacts)) in want.iter().enumerate() {
+            let ap = &a.models[0].apples[i];
+            let what = format!("apple {i}, {threads} model threads");
+            assert_eq!(ap.sites.len(), sites.len(), "{what}");
+            for (s, &(first, n, worst_t, worst_f)) in ap.sites.iter().zip(sites.iter()) {
+                close(s.data.first_time_s, first, &format!("{what}: first time"));
+                assert_eq!(
+                    s.data.impacts, n,
+                    "{what}: impacts of the site at {first} s"
+                );
+                close(s.data.worst_time_s, worst_t, &format!("{what}: worst time"));
+                close(
+                    s.data.depth_mm.unwrap(),
+                    bde_mm(worst_f),
+                    &format!("{what}: depth"),
+                );
+            }
+            close(
+                ap.worst_time_s.unwrap(),
+                *t,
+                &format!("{what}: worst impact"),
+            );
+            assert_eq!(ap.worst_against.as_deref(), Some(*against), "{what}");
+            close(
+                ap.worst_force_n.unwrap(),
+                *f,
+                &format!("{what}: worst force"),
+            );
+            close(
+                ap.max_depth_mm.unwrap(),
+                bde_mm(*f),
+                &format!("{what}: max depth"),
+            );
+            assert_eq!(ap.impacts_above_threshold, *impacts, "{what}");
+        }
+    }
+}

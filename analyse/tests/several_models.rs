@@ -1,8 +1,10 @@
 //! Several models in one pass give, for each model, exactly the result of that model alone
 //! (the models run on threads of their own, a batch of
-//! `fruitdem_analyse::analysis::MODEL_BATCH_IMPACTS` impacts behind the decoding), and any
+//! `fruitdem_analyse::analysis::model_batch_impacts` impacts behind the decoding), and any
 //! number of model threads gives the same results.
-use fruitdem_analyse::analysis::{auto_model_threads, MODEL_BATCH_IMPACTS};
+use fruitdem_analyse::analysis::{
+    auto_model_threads, model_batch_impacts, MAX_MODEL_BATCH_IMPACTS, MODEL_BATCH_IMPACTS,
+};
 use fruitdem_analyse::model::builtin;
 use fruitdem_analyse::{analyse_path, Options};
 use fruitdem_sim::log::{LogWriter, WriterOptions};
@@ -41,7 +43,7 @@ fn each_model_of_a_multi_model_pass_equals_the_model_alone() {
     let log = &alone[0].log;
     // Enough impacts for several batches (peak-based and contact-based interleaved).
     assert!(
-        log.peaks_read > 2 * MODEL_BATCH_IMPACTS as u64,
+        log.peaks_read > 2 * model_batch_impacts(log.apples) as u64,
         "{} peaks",
         log.peaks_read
     );
@@ -79,7 +81,7 @@ fn any_number_of_model_threads_gives_the_same_results() {
         analyse_path(path, &opts).unwrap()
     };
     let one = with(Some(1));
-    assert!(one.log.peaks_read > 2 * MODEL_BATCH_IMPACTS as u64);
+    assert!(one.log.peaks_read > 2 * model_batch_impacts(one.log.apples) as u64);
     // Impacts on apples of every thread, in every model (no thread's apples left out).
     for m in &one.models {
         for k in 0..3 {
@@ -112,4 +114,24 @@ fn the_automatic_model_threads_follow_the_documented_rule() {
     assert_eq!(auto_model_threads(334, 3), two);
     assert_eq!(auto_model_threads(2000, 1), two);
     assert_eq!(auto_model_threads(usize::MAX, 3), two);
+}
+
+/// The batch size follows the documented rule: 32 impacts per apple, within 4,096 and 65,536.
+#[test]
+fn the_batch_size_follows_the_documented_rule() {
+    assert_eq!(MODEL_BATCH_IMPACTS, 4096);
+    assert_eq!(MAX_MODEL_BATCH_IMPACTS, 65536);
+    for (apples, want) in [
+        (0, 4096),
+        (83, 4096),
+        (128, 4096),
+        (129, 4128),
+        (1000, 32_000),
+        (2000, 64_000),
+        (2048, 65536),
+        (100_000, 65536),
+        (usize::MAX, 65536),
+    ] {
+        assert_eq!(model_batch_impacts(apples), want, "{apples} apples");
+    }
 }
