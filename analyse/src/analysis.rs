@@ -353,8 +353,9 @@ pub const MAX_MODEL_BATCH_IMPACTS: usize = 65536;
 /// only): [`MODEL_BATCH_IMPACTS_PER_APPLE`] per apple, within [`MODEL_BATCH_IMPACTS`] and
 /// [`MAX_MODEL_BATCH_IMPACTS`]. A model thread applies a batch apple after apple, so an
 /// apple's sites are read once per batch instead of once per impact: on the bulk bin's
-/// 10-minute log (2,000 apples, 228 sites each at the end) 64-ki-impact batches made `paper`
-/// 25–30 % faster than batches of 4,096, three models 29 % (Session 34, BENCHMARKS.md (d)).
+/// 10-minute log (2,000 apples, 228 sites each at the end) batches of 65,536 taken apple after
+/// apple made `paper` 21–30 % faster than batches of 4,096 taken in log order, three models
+/// 29 % (Session 34, BENCHMARKS.md (d)).
 /// Small boxes keep 4,096 (signal3's 83 apples get 49 impacts each per batch already).
 pub fn model_batch_impacts(apples: usize) -> usize {
     apples
