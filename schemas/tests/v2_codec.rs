@@ -207,12 +207,11 @@ enum Ev {
     Other,
 }
 
-#[test]
-fn batches_expand_to_the_events_with_derived_fields() {
-    // Contact 7: apple 0 – apple 1, begins while settling at step 990, peak at 1005 (shaking
-    // by then: settling false) emitted late at step 1012 (next window), ends at 1013.
-    // Contact 8: apple 0 – floor, begins at 1001, two peaks, open at the end (step 1250).
-    let events = vec![
+/// Contact 7: apple 0 – apple 1, begins while settling at step 990, peak at 1005 (shaking by
+/// then: settling false) emitted late at step 1012 (next window), ends at 1013.
+/// Contact 8: apple 0 – floor, begins at 1001, two peaks, open at the end (step 1250).
+fn two_contacts() -> Vec<(f64, Ev)> {
+    vec![
         (0.0990, Ev::B(begin(7, 990, other_apple(1), true))),
         (0.1001, Ev::B(begin(8, 1001, floor(), false))),
         (0.1003, Ev::P(peak(8, 1003, floor(), false))),
@@ -221,7 +220,12 @@ fn batches_expand_to_the_events_with_derived_fields() {
         (0.1100, Ev::P(peak(8, 1100, floor(), false))),
         (0.2500, Ev::Other),
         (0.2500, Ev::E(end(8, 2500, true))),
-    ];
+    ]
+}
+
+#[test]
+fn batches_expand_to_the_events_with_derived_fields() {
+    let events = two_contacts();
     let batches = run(&events);
     // Windows: [0, 0.1) begin 7; [0.1, 0.2) begin 8, 3 peaks, end 7; [0.2, 0.3) end 8.
     let kinds: Vec<(f64, &str)> = batches
@@ -420,16 +424,7 @@ fn malformed_batches_are_errors_not_panics() {
 /// at the visitor's first error (the batch's later events are not visited).
 #[test]
 fn the_visitors_give_the_events_and_stop_at_the_first_error() {
-    let events = vec![
-        (0.0990, Ev::B(begin(7, 990, other_apple(1), true))),
-        (0.1001, Ev::B(begin(8, 1001, floor(), false))),
-        (0.1003, Ev::P(peak(8, 1003, floor(), false))),
-        (0.1012, Ev::P(peak(7, 1005, other_apple(1), false))),
-        (0.1013, Ev::E(end(7, 1013, false))),
-        (0.1100, Ev::P(peak(8, 1100, floor(), false))),
-        (0.2500, Ev::Other),
-        (0.2500, Ev::E(end(8, 2500, true))),
-    ];
+    let events = two_contacts();
     let batches = run(&events);
     let want = v2::expand(&info(), batches.iter().map(|(_, b)| b)).unwrap();
     assert_eq!(want.len(), 7);
