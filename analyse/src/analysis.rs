@@ -468,8 +468,7 @@ struct SideBruise {
     force_n: f64,
     other: OtherBody,
     point: [f64; 3],
-    /// `None`: below the model's threshold.
-    bruise: Option<Bruise>,
+    bruise: Bruise,
 }
 
 /// A model thread's buffers for one batch, its sides grouped by apple (reused).
@@ -494,16 +493,23 @@ fn apply_model(
     g: &mut Grouped,
 ) {
     let basis = model.basis();
+    // This thread's sides with a bruise (most are below the threshold), in log order. The
+    // model is evaluated in both passes below: cheaper than keeping the sides without one.
     let ours = || {
         work.iter()
             .filter(move |w| w.basis == basis)
             .flat_map(|w| w.sides.iter().flatten().map(move |side| (w, side)))
             .filter(|(_, side)| mine[side.apple])
+            .filter_map(|(w, side)| {
+                let mut input = w.imp;
+                input.apple_radius_m = radii[side.apple];
+                model.evaluate(&input).map(|bruise| (w, side, bruise))
+            })
     };
-    // Count the sides per apple, then place each (evaluated) at its apple's next slot.
+    // Count the sides per apple, then place each at its apple's next slot.
     g.start.clear();
     g.start.resize(accs.len() + 1, 0);
-    for (_, side) in ours() {
+    for (_, side, _) in ours() {
         g.start[side.apple + 1] += 1;
     }
     for i in 1..g.start.len() {
@@ -515,20 +521,18 @@ fn apply_model(
         force_n: 0.0,
         other: OtherBody::Wall(0),
         point: [0.0; 3],
-        bruise: None,
+        bruise: Bruise::default(),
     };
     g.sides.clear();
     g.sides.resize(total, empty);
-    for (w, side) in ours() {
-        let mut input = w.imp;
-        input.apple_radius_m = radii[side.apple];
+    for (w, side, bruise) in ours() {
         let at = &mut g.start[side.apple];
         g.sides[*at as usize] = SideBruise {
             time_s: w.time_s,
             force_n: w.force_n,
             other: side.other,
             point: side.point,
-            bruise: model.evaluate(&input),
+            bruise,
         };
         *at += 1;
     }
@@ -537,9 +541,7 @@ fn apply_model(
     for (i, acc) in accs.iter_mut().enumerate() {
         let to = g.start[i] as usize;
         for s in &g.sides[from..to] {
-            let Some(bruise) = s.bruise else {
-                continue;
-            };
+            let bruise = s.bruise;
             acc.impacts += 1;
             let rank = bruise.depth_mm.or(bruise.volume_mm3).unwrap_or(0.0);
             if acc.worst.is_none_or(|(r, ..)| rank > r) {

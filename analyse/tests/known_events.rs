@@ -484,7 +484,7 @@ fn generic_regressions_power_and_linear() {
 }
 
 /// Three apples whose impacts interleave in the log, with pair impacts that reach two apples
-/// at once: each apple must see its own impacts in log order (the first impact fixes a site's
+/// at once and one impact below the threshold: each apple must see its own impacts in log order (the first impact fixes a site's
 /// centre and first time; of two equally bad impacts the earlier stays the worst), whatever
 /// order the models take the apples in. Site radius √(R·δ) = 6.1 mm, 9.3° on R = 37.8 mm.
 #[test]
@@ -503,6 +503,8 @@ fn interleaved_apples_each_see_their_impacts_in_log_order() {
         dir_deg(0.0),
         dir_deg(90.0),
     ));
+    // Below the threshold (28.5 N): no impact, no site, where apple 1's second site comes later.
+    b.peak(&wall_peak(7, 1.05, 1, 20.0, d, R0, dir_deg(170.0), false));
     b.peak(&wall_peak(2, 1.1, 1, 60.0, d, R0, dir_deg(94.0), false));
     b.peak(&wall_peak(3, 1.2, 0, 45.0, d, R0, dir_deg(40.0), false));
     b.peak(&pair_peak(
