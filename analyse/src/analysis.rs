@@ -731,14 +731,11 @@ impl Engine<'_> {
                 for (i, a) in info.apples.iter().enumerate() {
                     let r = finite(self.name, 0.0, "RunInfo.apples.radius_m", a.radius_m)?;
                     if r <= 0.0 || self.index.insert(a.id, i).is_some() {
-                        return Err(AnalyseError::BadEvent {
-                            path: self.name.into(),
-                            time_s: 0.0,
-                            detail: format!(
-                                "RunInfo apple {} has radius {r} m or a repeated id",
-                                a.id
-                            ),
-                        });
+                        return Err(bad_event(
+                            self.name,
+                            0.0,
+                            format!("RunInfo apple {} has radius {r} m or a repeated id", a.id),
+                        ));
                     }
                     radii.push(r);
                 }
